@@ -62,6 +62,9 @@ class ReferenceCase:
     variant: str = "thesis"
     rtol: float = 1e-9
     atol_scale: float = 1e-9
+    #: the limit-aware IMC (observer, command shaping, engine limit; beyond the thesis) instead
+    #: of the thesis's law
+    limit_aware: bool = False
 
 
 @dataclass
@@ -105,7 +108,12 @@ class ClosedLoop:
             kw = {"variant": case.variant}
             if case.gains is not None:
                 kw["gains"] = case.gains
-            controller = ImcController(**kw)
+            if case.limit_aware:
+                from .controller.limit_aware import LIMIT_AWARE_ALPHA_REF_LIMITS_RAD, LimitAwareImc
+                controller = LimitAwareImc(ImcController(
+                    alpha_ref_limits_rad=LIMIT_AWARE_ALPHA_REF_LIMITS_RAD, **kw))
+            else:
+                controller = ImcController(**kw)
         self.controller = controller
         self.elevator = elevator
         self.fuel = fuel
@@ -113,6 +121,12 @@ class ClosedLoop:
         self.last_t = 0.0
         self.trim = trim(TruthModel(self.params), mach=case.mach0, altitude_m=case.altitude0_m)
         self._cmds = sorted(case.commands, key=lambda c: c.time_s)
+        #: a controller with internal states (the limit-aware IMC: observer and command filter)
+        #: adds them to z after the actuator positions
+        self.n_controller = int(getattr(controller, "N_STATES", 0))
+        self.n_z = N_Z + self.n_controller
+        #: the last stateful controller output (LimitAwareOutput) of control()
+        self.last_output = None
 
     def command(self, t: float) -> Command:
         cmd = Command(0.0, self.case.mach0, 0.0)
@@ -122,15 +136,33 @@ class ClosedLoop:
         return cmd
 
     def initial_state(self) -> np.ndarray:
-        z = np.empty(N_Z)
+        z = np.empty(self.n_z)
         z[:N_STATES] = self.trim.state
         z[N_STATES] = self.trim.elevator_rad
         z[N_STATES + 1] = self.trim.fuel_air_ratio
+        if self.n_controller:
+            self.controller.initialize(self.measurement(z))
+            z[N_Z:] = self.controller.state_vector()
         return z
 
-    def control(self, t: float, z: np.ndarray, cmd: Command | None = None):
+    def measurement(self, z: np.ndarray):
+        """What a stateful controller measures at z (the plant's outputs and the actuator
+        positions, limited to their travel as the plant sees them)."""
+        from .controller.limit_aware import Measurement
         x = z[:N_STATES]
+        a = self.plant._atmosphere(float(x[_S.ALTITUDE]))[3]
+        de = min(max(float(z[N_STATES]), self.elevator.position_min), self.elevator.position_max)
+        phi = min(max(float(z[N_STATES + 1]), self.fuel.position_min), self.fuel.position_max)
+        return Measurement(float(x[_S.VELOCITY]) / a, float(x[_S.PITCH_ANGLE] - x[_S.ALPHA]),
+                           float(x[_S.ALPHA]), float(x[_S.PITCH_RATE]), float(x[_S.ALTITUDE]),
+                           (float(x[_S.ETA1]), float(x[_S.ETA2]), float(x[_S.ETA3])), de, phi)
+
+    def control(self, t: float, z: np.ndarray, cmd: Command | None = None):
         cmd = cmd or self.command(t)
+        if self.n_controller:
+            out, _ = self.controller_rhs(z, cmd)
+            return self.measurement(z).mach, out.law
+        x = z[:N_STATES]
         a = self.plant._atmosphere(float(x[_S.ALTITUDE]))[3]
         mach = float(x[_S.VELOCITY]) / a
         gamma = float(x[_S.PITCH_ANGLE] - x[_S.ALPHA])
@@ -140,11 +172,23 @@ class ClosedLoop:
                                        cmd.mach, cmd.gamma_rad, phi_measured=float(z[N_STATES + 1]))
         return mach, out
 
+    def controller_rhs(self, z: np.ndarray, cmd: Command):
+        """A stateful controller's output and state derivative at z."""
+        self.controller.set_state_vector(z[N_Z:])
+        out, zc_dot = self.controller.rhs(self.measurement(z), cmd.mach, cmd.gamma_rad)
+        self.last_output = out
+        return out, zc_dot
+
     def rhs(self, t: float, z: np.ndarray, cmd: Command) -> np.ndarray:
         self.evaluations += 1
         self.last_t = t
-        _, out = self.control(t, z, cmd)
-        dz = np.empty(N_Z)
+        dz = np.empty(self.n_z)
+        if self.n_controller:
+            full, zc_dot = self.controller_rhs(z, cmd)
+            out = full.law
+            dz[N_Z:] = zc_dot
+        else:
+            _, out = self.control(t, z, cmd)
         # The actuator positions never leave their travel (the command is limited and the lag
         # moves towards it), but a Runge--Kutta trial stage extrapolates them and can step past a
         # limit the position is resting on.  The plant sees the trial position limited to the
@@ -180,6 +224,12 @@ class ClosedLoop:
         ]
 
 
+#: the limit-aware controller's outputs the reference records (extra["controller"]), named as
+#: the controller FMU's outputs
+_CONTROLLER_COLUMNS = ("mach_ref_shaped", "gamma_ref_shaped_rad", "d_mach_1_s", "d_gamma_rad_s",
+                       "d_q_rad_s2", "phi_upper_bound", "ceiling_altitude_m", "limit_flags")
+
+
 def with_trim_offset(case: ReferenceCase, law, params: VehicleParameters | None = None):
     """``law`` with the trim offset solved at the case's trim
     (:func:`hsv_components.controller.trim_offset.solve_trim_offset`), as the controller FMU's
@@ -212,7 +262,8 @@ def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParamet
     n_out = int(round(case.stop_time_s / case.output_interval_s))
     grid = np.linspace(0.0, case.stop_time_s, n_out + 1)
     ts, zs = [], []
-    atol = case.atol_scale * np.array([100.0, 1e-2, 1e-2, 100.0, 1e-2] + [1e-2, 1.0] * 3 + [1e-2, 1e-2])
+    atol = case.atol_scale * np.array([100.0, 1e-2, 1e-2, 100.0, 1e-2] + [1e-2, 1.0] * 3 + [1e-2, 1e-2]
+                                      + [1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2][:loop.n_controller])
     events = loop.envelope_events()
     stop_reason, completed = "stop time reached", True
     for a, b in zip(bounds[:-1], bounds[1:]):
@@ -247,7 +298,7 @@ def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParamet
                              args=(cmd,), rtol=case.rtol, atol=atol, first_step=FIRST_STEP_S)
             z = tail.y[:, -1]
     t = np.concatenate(ts) if ts else np.zeros(0)
-    zz = np.vstack(zs) if zs else np.zeros((0, N_Z))
+    zz = np.vstack(zs) if zs else np.zeros((0, loop.n_z))
     travel_excess = 0.0
     for j, ch in ((N_STATES, loop.elevator), (N_STATES + 1, loop.fuel)):
         if zz.size:
@@ -256,17 +307,24 @@ def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParamet
     mach = np.empty(t.size)
     de_c, phi_c, ar, qr, fl, mr, gr = (np.empty(t.size) for _ in range(7))
     fl = np.zeros(t.size, dtype=np.int64)
+    ctrl_cols = {k: np.empty(t.size) for k in _CONTROLLER_COLUMNS} if loop.n_controller else {}
     for i, (ti, zi) in enumerate(zip(t, zz)):
         cmd = loop.command(ti)
         m, out = loop.control(ti, zi, cmd)
         mach[i], de_c[i], phi_c[i] = m, out.elevator_cmd_rad, out.fuel_air_ratio_cmd
         ar[i], qr[i], fl[i], mr[i], gr[i] = out.alpha_ref_rad, out.q_ref_rad_s, out.flags, cmd.mach, cmd.gamma_rad
+        if ctrl_cols:
+            lo = loop.last_output
+            for k, v in zip(_CONTROLLER_COLUMNS, (lo.mach_ref_shaped, lo.gamma_ref_shaped_rad,
+                                                  lo.disturbance[0], lo.disturbance[1], lo.disturbance[2],
+                                                  lo.phi_upper_bound, lo.ceiling_altitude_m, lo.limit_flags)):
+                ctrl_cols[k][i] = v
     return ReferenceResult(case=case, t=t, z=zz, mach=mach, mach_ref=mr, gamma_ref=gr,
                            elevator_cmd_rad=de_c, fuel_air_ratio_cmd=phi_c, alpha_ref_rad=ar,
                            q_ref_rad_s=qr, flags=fl, stop_reason=stop_reason, completed=completed,
                            method=method, rhs_evaluations=loop.evaluations,
                            wall_time_s=time.perf_counter() - t0w,
-                           extra={"actuator_travel_excess": travel_excess})
+                           extra={"actuator_travel_excess": travel_excess, "controller": ctrl_cols})
 
 
 # ---------------------------------------------------------------------------------------

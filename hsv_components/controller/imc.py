@@ -283,6 +283,9 @@ class ImcFlag(IntFlag):
     #: from the M row (4.60/4.62, cos alpha_r) and alpha_r from the phi-free combination, so it
     #: stays regular there
     ALPHA_REF_NEAR_ZERO = 1 << 15
+    #: beyond the thesis: the engine limit (``phi_upper`` of :meth:`ImcController.evaluate`,
+    #: thermal choking) set the active upper phi bound
+    ENGINE_LIMIT_ACTIVE = 1 << 16
 
 
 _F = ImcFlag
@@ -302,6 +305,7 @@ _DE_LO = int(_F.ELEVATOR_BELOW_LIMIT)
 _PHI_HI_LIM = int(_F.FUEL_AIR_RATIO_ABOVE_LIMIT)
 _PHI_LO_LIM = int(_F.FUEL_AIR_RATIO_BELOW_LIMIT)
 _AR_ZERO = int(_F.ALPHA_REF_NEAR_ZERO)
+_ENGINE = int(_F.ENGINE_LIMIT_ACTIVE)
 
 #: relative size of a denominator (of its nominal value) below which it is flagged singular
 _SINGULAR_REL = 1e-3
@@ -713,10 +717,96 @@ class ImcController:
         self._warm = bool(state["warm"])
         self._dz_prev, self._slope, self._ar_prev, self._ar_f_prev = vals
 
-    # -- the law ----------------------------------------------------------------------------
+    # -- the law, in small steps ------------------------------------------------------------
+    def prepare(self, mach: float, gamma: float, alpha: float, altitude_m: float,
+                eta: Sequence[float] | None) -> "_Point":
+        """The CDM coefficients at a measured state (step 0 of :meth:`evaluate`).
+
+        One :class:`_Point` serves the law (:meth:`evaluate_at`) and the design model's rates
+        (:meth:`rates`, used by the disturbance observer), so the coefficients are computed once
+        per controller call.  ``mach`` must be > 0 and every input finite (checked by
+        :meth:`evaluate`).
+        """
+        p = _Point()
+        if eta is None or not self._flex:
+            e1 = e2 = e3 = 0.0
+        else:
+            e1, e2, e3 = eta[0], eta[1], eta[2]
+        (s_m, s_i, cbar, grav, r_e, cd_de, cd_de2, cl_de, cm_de, zt,
+         ct0, cta, cta2, cta3, ctp, ctap, cta2p, cta3p,
+         cm0, cma, cma2, cl0, cla, cd0, cda, cda2) = self._consts
+        _, _, rho, vs = self._atm(altitude_m)
+        v = mach * vs
+        qbar = 0.5 * rho * v * v
+        k = qbar * s_m / vs  # qbar S / (m v_s) [1/s]
+        kq = qbar * s_i  # qbar S / I_yy
+        p.mach, p.gamma, p.alpha, p.k = mach, gamma, alpha, k
+        p.sg, p.cg = math.sin(gamma), math.cos(gamma)
+        p.c2, p.c3, p.c4 = k * cd_de, k * cd_de2, grav / vs
+        p.c6 = k * cl_de / mach
+        p.c7 = 0.0 if r_e is None else vs / (r_e + altitude_m)
+        p.kzt = kzt = kq * zt
+        kcb = kq * cbar
+        c10 = kcb * cm_de
+        flags = 0
+        c10_mag = abs(c10)
+        if c10_mag < 1e-6 * kcb or c10_mag == 0.0:  # |C_M^de| < 1e-6: no elevator authority
+            flags |= _C10
+            floor = max(_FLOOR_REL * kcb, 1e-300)
+            if c10_mag < floor:
+                c10 = -floor if c10 <= 0.0 else floor
+        p.c10 = c10
+        p.inv = -1.0 / c10  # de = (c8 + c9 phi) * inv balances the moment
+        if self._flex:
+            (te, de_, le, me) = self._eta_coeffs
+            dt = te[0] * e1 + te[1] * e2 + te[2] * e3
+            dd = de_[0] * e1 + de_[1] * e2 + de_[2] * e3
+            dl = le[0] * e1 + le[1] * e2 + le[2] * e3
+            dm = me[0] * e1 + me[1] * e2 + me[2] * e3
+        else:
+            dt = dd = dl = dm = 0.0
+        p.eta = (e1, e2, e3)
+        p.ct0e, p.cd0e, p.cl0e = ct0 + dt, cd0 + dd, cl0 + dl
+        # c8(a) = kq (z_T t0(a) + cbar m0(a)) = q0 + q1 a + q2 a^2 + q3 a^3   (2.38)
+        p.q0 = kzt * p.ct0e + kcb * (cm0 + dm)
+        p.q1 = kzt * cta + kcb * cma
+        p.q2 = kzt * cta2 + kcb * cma2
+        p.q3 = kzt * cta3
+        # driver functions at the current alpha: t0, t1 (thrust), d0 (drag), l0 (lift)
+        a = alpha
+        p.t0a = p.ct0e + a * (cta + a * (cta2 + a * cta3))
+        p.t1a = ctp + a * (ctap + a * (cta2p + a * cta3p))
+        p.d0a = p.cd0e + a * (cda + a * cda2)
+        p.l0a = p.cl0e + cla * a
+        p.c8a = p.q0 + a * (p.q1 + a * (p.q2 + a * p.q3))
+        p.c9a = kzt * p.t1a  # c9(a) = kq z_T t1(a)   (2.39)
+        p.flags = flags
+        return p
+
+    def rates(self, p: "_Point", elevator_rad: float, phi: float) -> tuple[float, float, float]:
+        """The design model's ``(M_dot, gamma_dot, Q_dot)`` at a prepared state and inputs.
+
+        The sign-corrected compact form (:func:`hsv_components.cdm.compact_derivatives`, which
+        it equals to rounding)::
+
+            M_dot     = k D0(a) + k t1(a) phi cos a - c2 de - c3 de^2 - c4 sin g
+            gamma_dot = (k/M) (N0(a) + t1(a) phi sin a) + c6 de - (c4/M) cos g + c7 M cos g
+            Q_dot     = c8(a) + c9(a) phi + c10 de
+        """
+        a = p.alpha
+        sa, ca = math.sin(a), math.cos(a)
+        k, m, de = p.k, p.mach, elevator_rad
+        mdot = (k * (p.t0a * ca - p.d0a + p.t1a * phi * ca) - de * (p.c2 + p.c3 * de)
+                - p.c4 * p.sg)
+        gdot = (k * (p.t0a * sa + p.l0a + p.t1a * phi * sa) / m + p.c6 * de
+                + (p.c7 * m - p.c4 / m) * p.cg)
+        return mdot, gdot, p.c8a + p.c9a * phi + p.c10 * de
+
     def evaluate(self, mach: float, gamma: float, alpha: float, q: float, altitude_m: float,
                  eta: Sequence[float] | None, mach_ref: float, gamma_ref: float,
-                 phi_measured: float | None = None) -> ImcOutput:
+                 phi_measured: float | None = None, *,
+                 disturbance: Sequence[float] | None = None,
+                 phi_upper: float | None = None) -> ImcOutput:
         """Evaluate the IMC law.
 
         Parameters
@@ -738,6 +828,16 @@ class ImcController:
         phi_measured : float, optional
             The actual fuel-to-air ratio (actuator output), used in steps 2 and 3 (4.75, 4.80,
             4.82) so that Q_dot = -K4 (Q - Q_r) holds with the real phi.  None: the step-1 phi.
+        disturbance : 3 floats, optional
+            Beyond the thesis: the estimated model mismatch ``(d_M [1/s], d_gamma [rad/s],
+            d_Q [rad/s^2])`` added to the design model's M_dot, gamma_dot and Q_dot in every
+            inversion (4.43/4.44 in step 1, 4.73/4.75 in step 2, 4.76--4.82 in step 3), so that
+            the imposed error dynamics hold on the plant rather than on the CDM
+            (:mod:`hsv_components.controller.observer`).  None: zeros (the thesis's law).
+        phi_upper : float, optional
+            Beyond the thesis: a further upper bound of step 1's phi range (an engine limit,
+            :mod:`hsv_components.engine_limits`); flagged :attr:`ImcFlag.ENGINE_LIMIT_ACTIVE`
+            when it binds.
 
         Returns
         -------
@@ -750,255 +850,195 @@ class ImcController:
         OutOfDomainError
             From the atmosphere model for an altitude outside its range.
         """
-        if eta is None or not self._flex:
-            e1 = e2 = e3 = 0.0
+        if disturbance is None:
+            dmach = dgam = dq = 0.0
         else:
-            e1, e2, e3 = eta[0], eta[1], eta[2]
-        chk = mach + gamma + alpha + q + altitude_m + mach_ref + gamma_ref + e1 + e2 + e3
+            dmach, dgam, dq = disturbance[0], disturbance[1], disturbance[2]
+        e = (0.0, 0.0, 0.0) if eta is None else eta
+        chk = (mach + gamma + alpha + q + altitude_m + mach_ref + gamma_ref + e[0] + e[1] + e[2]
+               + dmach + dgam + dq)
         if chk - chk != 0.0 or not mach > 0.0 or (
-                phi_measured is not None and phi_measured - phi_measured != 0.0):
-            self._bad_input(mach, gamma, alpha, q, altitude_m, (e1, e2, e3), mach_ref, gamma_ref,
-                            phi_measured)
-        (s_m, s_i, cbar, grav, r_e, cd_de, cd_de2, cl_de, cm_de, zt,
-         ct0, cta, cta2, cta3, ctp, ctap, cta2p, cta3p,
-         cm0, cma, cma2, cl0, cla, cd0, cda, cda2) = self._consts
-        k1, k2, k3, k4 = self.gains
-        _, _, rho, vs = self._atm(altitude_m)
-        v = mach * vs
-        qbar = 0.5 * rho * v * v
-        k = qbar * s_m / vs  # qbar S / (m v_s) [1/s]
-        kq = qbar * s_i  # qbar S / I_yy
-        c2 = k * cd_de
-        c3 = k * cd_de2
-        c4 = grav / vs
-        c6 = k * cl_de / mach
-        c7 = 0.0 if r_e is None else vs / (r_e + altitude_m)
-        kzt = kq * zt
-        kcb = kq * cbar
-        c10 = kcb * cm_de
-        flags = 0
-        c10_mag = abs(c10)
-        if c10_mag < 1e-6 * kcb or c10_mag == 0.0:  # |C_M^de| < 1e-6: no elevator authority
-            flags |= _C10
-            floor = max(_FLOOR_REL * kcb, 1e-300)
-            if c10_mag < floor:
-                c10 = -floor if c10 <= 0.0 else floor
-        inv = -1.0 / c10  # de = (c8 + c9 phi) * inv balances the moment
-        if self._flex:
-            (te, de_, le, me) = self._eta_coeffs
-            dt = te[0] * e1 + te[1] * e2 + te[2] * e3
-            dd = de_[0] * e1 + de_[1] * e2 + de_[2] * e3
-            dl = le[0] * e1 + le[1] * e2 + le[2] * e3
-            dm = me[0] * e1 + me[1] * e2 + me[2] * e3
-        else:
-            dt = dd = dl = dm = 0.0
-        ct0e = ct0 + dt
-        # c8(a) = kq (z_T t0(a) + cbar m0(a)) = q0 + q1 a + q2 a^2 + q3 a^3   (2.38)
-        q0 = kzt * ct0e + kcb * (cm0 + dm)
-        q1 = kzt * cta + kcb * cma
-        q2 = kzt * cta2 + kcb * cma2
-        q3 = kzt * cta3
-        # c9(a) = kq z_T t1(a)   (2.39)
-        a = alpha
-        t1a = ctp + a * (ctap + a * (cta2p + a * cta3p))
-        c8a = q0 + a * (q1 + a * (q2 + a * q3))
-        c9a = kzt * t1a
+                phi_measured is not None and phi_measured - phi_measured != 0.0) or (
+                phi_upper is not None and phi_upper - phi_upper != 0.0):
+            self._bad_input(mach, gamma, alpha, q, altitude_m, e, mach_ref, gamma_ref,
+                            phi_measured, (dmach, dgam, dq), phi_upper)
+        p = self.prepare(mach, gamma, alpha, altitude_m, eta)
+        return self.evaluate_at(p, q, mach_ref, gamma_ref, phi_measured, dmach, dgam, dq,
+                                phi_upper)
 
-        # ---- admissible phi range of step 1 (actuator range, narrowed by the moment cap) ----
+    def evaluate_at(self, p: "_Point", q: float, mach_ref: float, gamma_ref: float,
+                    phi_measured: float | None = None, d_mach: float = 0.0,
+                    d_gamma: float = 0.0, d_q: float = 0.0,
+                    phi_upper: float | None = None, gamma_rate_ff: float = 0.0) -> ImcOutput:
+        """The law at a prepared state (:meth:`prepare`); inputs as :meth:`evaluate` (not
+        checked again).  ``gamma_rate_ff`` [rad/s]: a feed-forward of the flight-path
+        reference's rate (step 1 imposes ``gamma_dot = gamma_rate_ff - K2 (gamma - gamma_r)``;
+        beyond the thesis, for a shaped reference; a Mach feed-forward is ``-d_mach``)."""
+        self._phi_range(p, phi_upper)
+        self._step1_bases(p, mach_ref, gamma_ref, d_mach, d_gamma - gamma_rate_ff, d_q)
+        dz, (res, ar, phi, phi_u, fl), n = self._solve_delta_e_zeta(p)
+        flags = p.flags | fl
+        if -1e-6 < ar < 1e-6:
+            flags |= _AR_ZERO
+        if not abs(res) <= self.tol:
+            flags |= _NOCONV
+        ph = phi if phi_measured is None else phi_measured
+        dpsi, qr, de = self._pitch_steps(p, ar, ph, q, d_gamma, d_q)
+        de_c, phi_c, lim = self._actuator_flags(de, phi)
+        self._warm = True
+        self._dz_prev = dz
+        self._ar_prev = ar
+        return _make_output(de, phi, de_c, phi_c, ar, qr, dz, dpsi, phi_u, p.lo, p.hi, res, n,
+                            flags | lim)
+
+    def _phi_range(self, p: "_Point", phi_upper: float | None) -> None:
+        """Admissible phi range of step 1: the actuator range (Table 2.1), narrowed by the
+        throttle moment cap (the balancing elevator at the current alpha stays ``moment_cap``
+        inside the travel) and by an engine limit ``phi_upper``."""
         phi_lo, phi_hi = self.phi_limits
-        lo_eff, hi_eff = phi_lo, phi_hi
+        lo, hi = phi_lo, phi_hi
+        flags = 0
         cap = self._cap_rad
         if cap is not None:
             dlo = self.elevator_limits_rad[0] + cap
             dhi = self.elevator_limits_rad[1] - cap
-            b0 = c8a * inv  # balancing elevator at phi = 0
-            b1 = c9a * inv  # its slope in phi
+            b0 = p.c8a * p.inv  # balancing elevator at phi = 0
+            b1 = p.c9a * p.inv  # its slope in phi
             if b1 != 0.0:
                 pa = (dlo - b0) / b1
                 pb = (dhi - b0) / b1
                 if pa > pb:
                     pa, pb = pb, pa
-                if pa > lo_eff:
-                    lo_eff = pa
-                if pb < hi_eff:
-                    hi_eff = pb
-                if lo_eff > hi_eff:  # cap interval entirely outside the actuator range
+                if pa > lo:
+                    lo = pa
+                if pb < hi:
+                    hi = pb
+                if lo > hi:  # cap interval entirely outside the actuator range
                     flags |= _CAP_INF
-                    lo_eff = hi_eff = phi_lo if pb < phi_lo else phi_hi
+                    lo = hi = phi_lo if pb < phi_lo else phi_hi
             elif not dlo <= b0 <= dhi:
                 flags |= _CAP_INF
-        cap_lo = lo_eff > phi_lo
-        cap_hi = hi_eff < phi_hi
-        sat = self.saturation_aware
+        p.cap_lo = lo > phi_lo
+        p.cap_hi = hi < phi_hi
+        p.engine_hi = False
+        if phi_upper is not None and phi_upper < hi:
+            hi = phi_upper if phi_upper > lo else lo
+            p.engine_hi = True
+            p.cap_hi = False
+        p.lo, p.hi = lo, hi
+        p.flags |= flags
 
-        # ---- step 1 + 4.79 as a scalar map of de_zeta ----
-        sg = math.sin(gamma)
-        cg = math.cos(gamma)
-        # the de_zeta-free parts of z1 and z2: 4.45 (M row) and M x 4.46 (gamma row) of the
-        # corrected compact form with M_dot = -K1 (M - M_r) (4.43), gamma_dot = -K2 (g - g_r) (4.44)
-        base1 = -k1 * (mach - mach_ref) + c4 * sg
-        base2 = -mach * k2 * (gamma - gamma_ref) + c4 * cg - mach * mach * c7 * cg
-        mc6 = mach * c6
-        a_lo, a_hi = self.alpha_ref_limits_rad
+    def _step1_bases(self, p: "_Point", mach_ref: float, gamma_ref: float, d_mach: float,
+                     d_gamma: float, d_q: float) -> None:
+        # d_mach and d_gamma here: the mismatch estimates less the references' feed-forward
+        """The de_zeta-free parts of z1 and z2: 4.45 (M row) and M x 4.46 (gamma row) of the
+        corrected compact form with M_dot = -K1 (M - M_r) (4.43), gamma_dot = -K2 (g - g_r)
+        (4.44), the estimated mismatch moved to the right-hand side."""
+        k1, k2 = self.gains[0], self.gains[1]
+        m = p.mach
+        p.base1 = -k1 * (m - mach_ref) + p.c4 * p.sg - d_mach
+        p.base2 = m * (-k2 * (p.gamma - gamma_ref) - d_gamma) + p.c4 * p.cg - m * m * p.c7 * p.cg
+        p.mc6 = m * p.c6
+        p.d_q = d_q
+        self._variant_prepare(p)
 
-        if self.variant == "thesis":
-            s1, s3, p4, p5, p6, p7, ef = self._fit_consts
-            if self._flex and self.eta_correction:
-                x1, x2, x3 = e1 - ef[0], e2 - ef[1], e3 - ef[2]
-                dte = te[0] * x1 + te[1] * x2 + te[2] * x3
-                s3 = s3 + dte - (de_[0] * x1 + de_[1] * x2 + de_[2] * x3)
-                p6 = p6 + dte
-                p7 = p7 + le[0] * x1 + le[1] * x2 + le[2] * x3
-            # PREFACTOR 4.50--4.52: thesis qbar S/(m M^2 v_s); corrected k = qbar S/(m v_s) for
-            # the c0 and c1 drivers and k/M for c5 (Eq. 2.30, 2.31, 2.35); M c5 = k N0 in z2.
-            # SIGN 4.55: the fit is of N0 = t0 sin a + l0 (thesis: t0 sin a - l0), from c5.
-            base1 -= k * s3  # 4.58: - qbar S/(m v_s) s3
-            base2 -= k * p7  # 4.59: - qbar S/(m v_s) p7
-            ks1 = k * s1
-            kp6 = k * p6
-            kp4 = k * p4
-            kp5 = k * p5
-            den_small = _SINGULAR_REL * abs(kp6) if kp6 != 0.0 else _SINGULAR_REL * k
-            den_floor = max(_FLOOR_REL * abs(kp6), 1e-300)
-            t1_small = _SINGULAR_REL * abs(kp5) if kp5 != 0.0 else _SINGULAR_REL * k
-            t1_floor = max(_FLOOR_REL * abs(kp5), 1e-300)
-
-            def step1(d):
-                fl = 0
-                # SIGN 4.58: thesis "- c2 de_z - c3 de_z^2", corrected "+ c2 de_z + c3 de_z^2":
-                # M_dot has "- c2 de - c3 de^2" (elevator drag, c2, c3 > 0), moved to the left.
-                z1 = base1 + d * (c2 + c3 * d)
-                # SIGN 4.59: thesis "+ M c6 de_z", corrected "- M c6 de_z": gamma_dot has
-                # "+ c6 de" (elevator lift raises gamma), moved to the left.
-                z2 = base2 - mc6 * d
-                num = z1 - ks1
-                den = num + kp6  # denominator of 4.70
-                if -den_small < den < den_small:
-                    fl |= _SING
-                    if -den_floor < den < den_floor:
-                        den = -den_floor if den < 0.0 else den_floor
-                ar = z2 / den  # 4.70
-                if ar < a_lo:
-                    ar = a_lo
-                    fl |= _CLAMP
-                elif ar > a_hi:
-                    ar = a_hi
-                    fl |= _CLAMP
-                tt = kp4 * ar + kp5  # k t1(alpha_r), denominator of 4.71
-                if -t1_small < tt < t1_small:
-                    fl |= _T1
-                    if -t1_floor < tt < t1_floor:
-                        tt = -t1_floor if tt < 0.0 else t1_floor
-                phi_u = num / tt  # 4.71
+    def _step1(self, p: "_Point", d: float):
+        """Step 1 + Eq. 4.79 as a scalar map of ``d = de_zeta``: returns ``(g(d), alpha_r, phi,
+        phi_unconstrained, flags)`` with ``g(d) = de_zeta(alpha_r(d), phi(d)) - d``."""
+        # SIGN 4.58: thesis "- c2 de_z - c3 de_z^2", corrected "+ c2 de_z + c3 de_z^2": M_dot has
+        # "- c2 de - c3 de^2" (elevator drag, c2, c3 > 0), moved to the left.
+        z1 = p.base1 + d * (p.c2 + p.c3 * d)
+        # SIGN 4.59: thesis "+ M c6 de_z", corrected "- M c6 de_z": gamma_dot has "+ c6 de"
+        # (elevator lift raises gamma), moved to the left.
+        z2 = p.base2 - p.mc6 * d
+        ar, phi_u, fl = self._solve_both_rows(p, z1, z2)
+        phi = phi_u
+        if phi > p.hi or phi < p.lo:
+            if phi > p.hi:
+                phi = p.hi
+                guard = (_CAP if p.cap_hi else 0) | (_ENGINE if p.engine_hi else 0)
+                hit = _PHI_HIGH
+            else:
+                phi = p.lo
+                guard = _CAP if p.cap_lo else 0
+                hit = _PHI_LOW
+            fl |= guard
+            if self.saturation_aware:
+                # the M_dot equation is dropped: alpha_r from the gamma row with the clipped phi
+                fl = (fl | hit) & ~(_CLAMP | _NOROOT)  # the two-row solution is discarded
+                ar, fl2 = self._solve_gamma_row(p, z2, phi)
+                fl |= fl2
+            elif not guard:
+                # without saturation awareness phi leaves the range only through a protection
                 phi = phi_u
-                if phi > hi_eff or phi < lo_eff:
-                    if phi > hi_eff:
-                        phi = hi_eff
-                        fl |= _CAP if cap_hi else 0
-                        hit = _PHI_HIGH
-                    else:
-                        phi = lo_eff
-                        fl |= _CAP if cap_lo else 0
-                        hit = _PHI_LOW
-                    if sat:
-                        fl |= hit
-                        # gamma equation alone with the real phi (fits, small angles):
-                        # k p4 phi a^2 + k (p6 + p5 phi) a - z2 = 0
-                        qa = kp4 * phi
-                        qb = kp6 + kp5 * phi
-                        disc = qb * qb + 4.0 * qa * z2
-                        fl &= ~_CLAMP  # the 4.70 solution is discarded (its clamp with it)
-                        if disc >= 0.0:
-                            sq = math.sqrt(disc)
-                            dd_ = qb + sq if qb >= 0.0 else qb - sq
-                            if dd_ != 0.0:
-                                ar = 2.0 * z2 / dd_
-                            else:
-                                ar = 0.0
-                                fl |= _SING
-                        else:
-                            fl |= _NOROOT
-                            ar = -qb / (2.0 * qa)
-                        if ar < a_lo:
-                            ar = a_lo
-                            fl |= _CLAMP
-                        elif ar > a_hi:
-                            ar = a_hi
-                            fl |= _CLAMP
-                    # without saturation awareness phi leaves the range only through the cap
-                    elif not (fl & _CAP):
-                        phi = phi_u
-                dz = (q0 + ar * (q1 + ar * (q2 + ar * q3))
-                      + kzt * (ctp + ar * (ctap + ar * (cta2p + ar * cta3p))) * phi) * inv  # 4.79
-                return dz - d, ar, phi, phi_u, fl
-        else:
-            cd0e = cd0 + dd
-            cl0e = cl0 + dl
-            step1 = self._exact_step1_factory(
-                base1, base2, c2, c3, mc6, k, ct0e, cta, cta2, cta3, ctp, ctap, cta2p, cta3p,
-                cd0e, cda, cda2, cl0e, cla, q0, q1, q2, q3, kzt, inv, lo_eff, hi_eff, cap_lo,
-                cap_hi, sat, a_lo, a_hi)
+        dz = (p.q0 + ar * (p.q1 + ar * (p.q2 + ar * p.q3))
+              + p.kzt * self._t1(ar) * phi + p.d_q) * p.inv  # 4.79 (+ mismatch)
+        return dz - d, ar, phi, phi_u, fl
 
-        # ---- secant on g(d) = de_zeta(d) - d, warm-started ----
+    def _t1(self, a: float) -> float:
+        ctp, ctap, cta2p, cta3p = self._consts[14:18]
+        return ctp + a * (ctap + a * (cta2p + a * cta3p))
+
+    def _solve_delta_e_zeta(self, p: "_Point"):
+        """Secant on ``g(d) = de_zeta(d) - d``, warm-started, bracketing fallback; returns
+        ``(de_zeta, step-1 result at it, evaluations)``."""
         tol = self.tol
-        xa = self._dz_prev if self._warm else c8a * inv
-        ra = step1(xa)
+        xa = self._dz_prev if self._warm else (p.c8a + p.d_q) * p.inv
+        ra = self._step1(p, xa)
         n = 1
         best_x, best = xa, ra
-        if not abs(ra[0]) <= tol:
-            sl = self._slope
-            # first step: Newton with the previous call's secant slope of g (a fixed-point step,
-            # slope -1, when there is none)
-            xb = xa - ra[0] / sl
-            rb = step1(xb)
-            n = 2
+        if abs(ra[0]) <= tol:
+            return best_x, best, n
+        # first step: Newton with the previous call's secant slope of g (a fixed-point step,
+        # slope -1, when there is none)
+        xb = xa - ra[0] / self._slope
+        rb = self._step1(p, xb)
+        n = 2
+        if abs(rb[0]) < abs(best[0]):
+            best_x, best = xb, rb
+        while abs(rb[0]) > tol and n < self.max_iterations:
+            dg = rb[0] - ra[0]
+            if dg == 0.0:
+                break
+            xc = xb - rb[0] * (xb - xa) / dg
+            xa, ra = xb, rb
+            xb = xc
+            rb = self._step1(p, xb)
+            n += 1
             if abs(rb[0]) < abs(best[0]):
                 best_x, best = xb, rb
-            maxit = self.max_iterations
-            while abs(rb[0]) > tol and n < maxit:
-                dg = rb[0] - ra[0]
-                if dg == 0.0:
-                    break
-                xc = xb - rb[0] * (xb - xa) / dg
-                xa, ra = xb, rb
-                xb = xc
-                rb = step1(xb)
-                n += 1
-                if abs(rb[0]) < abs(best[0]):
-                    best_x, best = xb, rb
-            if not abs(best[0]) <= tol:
-                best_x, best, n2 = _bracket_root(step1, best_x, best, tol)
-                n += n2
-            elif xb != xa:
-                sl = (rb[0] - ra[0]) / (xb - xa)
-                if -10.0 < sl < -0.1:  # g' = h' - 1 with h' ~ -0.5 on the fitted CDM
-                    self._slope = sl
-        res, ar, phi, phi_u, fl = best
-        flags |= fl
-        if -1e-6 < ar < 1e-6:
-            flags |= _AR_ZERO
-        if not abs(res) <= tol:
-            flags |= _NOCONV
-        dz = best_x
+        if not abs(best[0]) <= tol:
+            best_x, best, n2 = _bracket_root(lambda x: self._step1(p, x), best_x, best, tol)
+            n += n2
+        elif xb != xa:
+            sl = (rb[0] - ra[0]) / (xb - xa)
+            if -10.0 < sl < -0.1:  # g' = h' - 1 with h' ~ -0.5 on the fitted CDM
+                self._slope = sl
+        return best_x, best, n
 
-        # ---- steps 2 and 3 at the current alpha, with the real phi ----
-        ph = phi if phi_measured is None else phi_measured
-        bal = (c8a + c9a * ph) * inv
-        dpsi = bal  # 4.80
+    def _pitch_steps(self, p: "_Point", ar: float, phi: float, q: float, d_gamma: float,
+                     d_q: float) -> tuple[float, float, float]:
+        """Steps 2 and 3 at the current alpha with the real phi: ``(de_psi, Q_r, de)``."""
+        k3, k4 = self.gains[2], self.gains[3]
+        a = p.alpha
+        dpsi = (p.c8a + p.c9a * phi + d_q) * p.inv  # 4.80 (+ mismatch)
         sa = math.sin(a)
-        t0a = ct0e + a * (cta + a * (cta2 + a * cta3))
-        l0a = cl0 + dl + cla * a
         # gamma_dot(alpha, phi, de_psi) = c5 + (c1/M) phi sin a + c6 de_psi - (c4/M) cos g
-        #                                 + c7 M cos g
-        gdot = (k * ((t0a * sa + l0a) + t1a * ph * sa) / mach + c6 * dpsi
-                - c4 / mach * cg + c7 * mach * cg)
+        #                                 + c7 M cos g  (+ the estimated mismatch)
+        gdot = (p.k * (p.t0a * sa + p.l0a + p.t1a * phi * sa) / p.mach + p.c6 * dpsi
+                - p.c4 / p.mach * p.cg + p.c7 * p.mach * p.cg + d_gamma)
         # SIGN 4.75: thesis "Q_r = c5 + ... - c6 de_psi - ...", corrected "+ c6 de_psi": Q_r is
-        # gamma_dot(alpha, phi, de_psi) - K3 (alpha - alpha_r) (from 4.73, alpha_dot = Q - gamma_dot)
-        # and gamma_dot has "+ c6 de" (4.9 corrected).
+        # gamma_dot(alpha, phi, de_psi) - K3 (alpha - alpha_r) (from 4.73, alpha_dot = Q -
+        # gamma_dot) and gamma_dot has "+ c6 de" (4.9 corrected).
         qr = gdot - k3 * (a - ar)
-        de = dpsi + k4 * (q - qr) * inv  # 4.82: (-K4 (Q - Q_r) - c8 - c9 phi) / c10
+        de = dpsi + k4 * (q - qr) * p.inv  # 4.82: (-K4 (Q - Q_r) - c8 - c9 phi - d_Q) / c10
+        return dpsi, qr, de
 
+    def _actuator_flags(self, de: float, phi: float) -> tuple[float, float, int]:
+        """The commands clipped to Table 2.1 and the flags of what was beyond it."""
         de_lo, de_hi = self.elevator_limits_rad
+        phi_lo, phi_hi = self.phi_limits
+        flags = 0
         de_c = de
         if de > de_hi:
             flags |= _DE_HI
@@ -1013,100 +1053,159 @@ class ImcController:
         elif phi < phi_lo:
             flags |= _PHI_LO_LIM
             phi_c = phi_lo
-        self._warm = True
-        self._dz_prev = dz
-        self._ar_prev = ar
-        return _make_output(de, phi, de_c, phi_c, ar, qr, dz, dpsi, phi_u, lo_eff, hi_eff, res, n,
-                            flags)
+        return de_c, phi_c, flags
 
-    # -- exact variant: step 1 with the true CDM driver functions -------------------------------
-    def _exact_step1_factory(self, base1, base2, c2, c3, mc6, k, ct0e, cta, cta2, cta3, ctp, ctap,
-                             cta2p, cta3p, cd0e, cda, cda2, cl0e, cla, q0, q1, q2, q3, kzt, inv,
-                             lo_eff, hi_eff, cap_lo, cap_hi, sat, a_lo, a_hi):
-        sin, cos = math.sin, math.cos
-        fp_small = _SINGULAR_REL * k * abs(cla) if cla != 0.0 else _SINGULAR_REL * k
-        ctl = self
+    # -- the two variants of step 1 ---------------------------------------------------------
+    def _variant_prepare(self, p: "_Point") -> None:
+        """Per-call constants of the variant's step 1."""
+        k = p.k
+        if self.variant == "thesis":
+            s1, s3, p4, p5, p6, p7, ef = self._fit_consts
+            if self._flex and self.eta_correction:
+                te, de_, le, _ = self._eta_coeffs
+                e1, e2, e3 = p.eta
+                x1, x2, x3 = e1 - ef[0], e2 - ef[1], e3 - ef[2]
+                dte = te[0] * x1 + te[1] * x2 + te[2] * x3
+                s3 = s3 + dte - (de_[0] * x1 + de_[1] * x2 + de_[2] * x3)
+                p6 = p6 + dte
+                p7 = p7 + le[0] * x1 + le[1] * x2 + le[2] * x3
+            # PREFACTOR 4.50--4.52: thesis qbar S/(m M^2 v_s); corrected k = qbar S/(m v_s) for
+            # the c0 and c1 drivers and k/M for c5 (Eq. 2.30, 2.31, 2.35); M c5 = k N0 in z2.
+            # SIGN 4.55: the fit is of N0 = t0 sin a + l0 (thesis: t0 sin a - l0), from c5.
+            p.base1 -= k * s3  # 4.58: - qbar S/(m v_s) s3
+            p.base2 -= k * p7  # 4.59: - qbar S/(m v_s) p7
+            p.ks1, p.kp4, p.kp5, p.kp6 = k * s1, k * p4, k * p5, k * p6
+            kp5, kp6 = p.kp5, p.kp6
+            p.den_small = _SINGULAR_REL * abs(kp6) if kp6 != 0.0 else _SINGULAR_REL * k
+            p.den_floor = max(_FLOOR_REL * abs(kp6), 1e-300)
+            p.t1_small = _SINGULAR_REL * abs(kp5) if kp5 != 0.0 else _SINGULAR_REL * k
+            p.t1_floor = max(_FLOOR_REL * abs(kp5), 1e-300)
+        else:
+            cla, ctp = self._consts[22], self._consts[14]
+            p.fp_small = _SINGULAR_REL * k * abs(cla) if cla != 0.0 else _SINGULAR_REL * k
+            p.t1_small = _SINGULAR_REL * k * abs(ctp) if ctp != 0.0 else _SINGULAR_REL * k
+            p.t1_floor = max(_FLOOR_REL * k * abs(ctp), 1e-300)
 
-        def f_mg(x, z1, z2):
-            # F = z1' sin a - z2' cos a + k (d0 sin a + l0 cos a): the M and gamma rows with phi
-            # eliminated
-            s, c = sin(x), cos(x)
-            d0 = cd0e + x * (cda + x * cda2)
-            l0 = cl0e + cla * x
-            f = z1 * s - z2 * c + k * (d0 * s + l0 * c)
-            fp = z1 * c + z2 * s + k * ((cda + 2.0 * x * cda2) * s + d0 * c + cla * c - l0 * s)
-            return f, fp
-
-        def f_g(x, z2, phi):
-            # G = k N0(a) + k t1(a) phi sin a - z2'   (gamma row, M times 4.46 corrected)
-            s, c = sin(x), cos(x)
-            t0 = ct0e + x * (cta + x * (cta2 + x * cta3))
-            t0p = cta + x * (2.0 * cta2 + 3.0 * x * cta3)
-            t1 = ctp + x * (ctap + x * (cta2p + x * cta3p))
-            t1p = ctap + x * (2.0 * cta2p + 3.0 * x * cta3p)
-            l0 = cl0e + cla * x
-            f = k * (t0 * s + l0 + t1 * phi * s) - z2
-            fp = k * (t0p * s + t0 * c + cla + phi * (t1p * s + t1 * c))
-            return f, fp
-
-        def step1(d):
+    def _solve_both_rows(self, p: "_Point", z1: float, z2: float) -> tuple[float, float, int]:
+        """alpha_r and phi from both rows of step 1: ``(alpha_r, phi, flags)``."""
+        a_lo, a_hi = self.alpha_ref_limits_rad
+        if self.variant == "thesis":
             fl = 0
-            # z1', z2': 4.58/4.59 without the fit constants, with the same corrected signs
-            # (SIGN 4.58: + c2 de_z + c3 de_z^2; SIGN 4.59: - M c6 de_z; see the thesis branch)
-            z1 = base1 + d * (c2 + c3 * d)
-            z2 = base2 - mc6 * d
-            ar, fl1, fp = _newton(f_mg, ctl._ar_f_prev, (z1, z2), a_lo, a_hi)
-            ctl._ar_f_prev = ar
-            fl |= fl1
-            if abs(fp) < fp_small:
+            num = z1 - p.ks1
+            den = num + p.kp6  # denominator of 4.70
+            if -p.den_small < den < p.den_small:
                 fl |= _SING
-            s, c = sin(ar), cos(ar)
-            t0 = ct0e + ar * (cta + ar * (cta2 + ar * cta3))
-            t1 = ctp + ar * (ctap + ar * (cta2p + ar * cta3p))
-            d0 = cd0e + ar * (cda + ar * cda2)
-            tt = k * t1 * c
-            t1_small = _SINGULAR_REL * k * abs(ctp) if ctp != 0.0 else _SINGULAR_REL * k
-            if abs(tt) < t1_small:
+                if -p.den_floor < den < p.den_floor:
+                    den = -p.den_floor if den < 0.0 else p.den_floor
+            ar = z2 / den  # 4.70
+            if ar < a_lo:
+                ar, fl = a_lo, fl | _CLAMP
+            elif ar > a_hi:
+                ar, fl = a_hi, fl | _CLAMP
+            tt = p.kp4 * ar + p.kp5  # k t1(alpha_r), denominator of 4.71
+            if -p.t1_small < tt < p.t1_small:
                 fl |= _T1
-                fl_ = max(_FLOOR_REL * k * abs(ctp), 1e-300)
-                if abs(tt) < fl_:
-                    tt = -fl_ if tt < 0.0 else fl_
-            phi_u = (z1 - k * (t0 * c - d0)) / tt  # 4.45 solved for phi
-            phi = phi_u
-            if phi > hi_eff or phi < lo_eff:
-                if phi > hi_eff:
-                    phi = hi_eff
-                    fl |= _CAP if cap_hi else 0
-                    hit = _PHI_HIGH
-                else:
-                    phi = lo_eff
-                    fl |= _CAP if cap_lo else 0
-                    hit = _PHI_LOW
-                if sat:
-                    fl = (fl | hit) & ~(_CLAMP | _NOROOT)  # the F solution is discarded
-                    ar, fl2, _ = _newton(f_g, ctl._ar_prev, (z2, phi), a_lo, a_hi)
-                    fl |= fl2
-                    ctl._ar_prev = ar
-                elif not (fl & _CAP):
-                    phi = phi_u
-            dz = (q0 + ar * (q1 + ar * (q2 + ar * q3))
-                  + kzt * (ctp + ar * (ctap + ar * (cta2p + ar * cta3p))) * phi) * inv  # 4.79
-            return dz - d, ar, phi, phi_u, fl
+                if -p.t1_floor < tt < p.t1_floor:
+                    tt = -p.t1_floor if tt < 0.0 else p.t1_floor
+            return ar, num / tt, fl  # 4.71
+        # exact: F(a_r) = 0 (phi eliminated), then phi from the M row (4.45)
+        ar, fl, fp = _newton(_f_mg, self._ar_f_prev, (self._consts, p, z1, z2), a_lo, a_hi)
+        self._ar_f_prev = ar
+        if abs(fp) < p.fp_small:
+            fl |= _SING
+        c = self._consts
+        s, co = math.sin(ar), math.cos(ar)
+        t0 = p.ct0e + ar * (c[11] + ar * (c[12] + ar * c[13]))
+        d0 = p.cd0e + ar * (c[24] + ar * c[25])
+        tt = p.k * self._t1(ar) * co
+        if abs(tt) < p.t1_small:
+            fl |= _T1
+            if abs(tt) < p.t1_floor:
+                tt = -p.t1_floor if tt < 0.0 else p.t1_floor
+        return ar, (z1 - p.k * (t0 * co - d0)) / tt, fl  # 4.45 solved for phi
 
-        return step1
+    def _solve_gamma_row(self, p: "_Point", z2: float, phi: float) -> tuple[float, int]:
+        """alpha_r from the gamma row alone with a given (saturated) phi: ``(alpha_r, flags)``."""
+        a_lo, a_hi = self.alpha_ref_limits_rad
+        if self.variant == "thesis":
+            # with the fits and small angles: k p4 phi a^2 + k (p6 + p5 phi) a - z2 = 0
+            fl = 0
+            qa = p.kp4 * phi
+            qb = p.kp6 + p.kp5 * phi
+            disc = qb * qb + 4.0 * qa * z2
+            if disc >= 0.0:
+                sq = math.sqrt(disc)
+                dd = qb + sq if qb >= 0.0 else qb - sq
+                if dd != 0.0:
+                    ar = 2.0 * z2 / dd
+                else:
+                    ar, fl = 0.0, fl | _SING
+            else:
+                fl |= _NOROOT
+                ar = -qb / (2.0 * qa)
+            if ar < a_lo:
+                ar, fl = a_lo, fl | _CLAMP
+            elif ar > a_hi:
+                ar, fl = a_hi, fl | _CLAMP
+            return ar, fl
+        ar, fl, _ = _newton(_f_g, self._ar_prev, (self._consts, p, z2, phi), a_lo, a_hi)
+        self._ar_prev = ar
+        return ar, fl
 
     # -- errors ----------------------------------------------------------------------------
     @staticmethod
-    def _bad_input(mach, gamma, alpha, q, altitude_m, eta, mach_ref, gamma_ref, phi_measured):
+    def _bad_input(mach, gamma, alpha, q, altitude_m, eta, mach_ref, gamma_ref, phi_measured,
+                   disturbance=(0.0, 0.0, 0.0), phi_upper=None):
         named = dict(mach=mach, gamma=gamma, alpha=alpha, q=q, altitude_m=altitude_m,
                      eta1=eta[0], eta2=eta[1], eta3=eta[2], mach_ref=mach_ref, gamma_ref=gamma_ref,
-                     phi_measured=phi_measured)
+                     phi_measured=phi_measured, d_mach=disturbance[0], d_gamma=disturbance[1],
+                     d_q=disturbance[2], phi_upper=phi_upper)
         bad = [f"{n}={v!r}" for n, v in named.items()
                if v is not None and not math.isfinite(v)]
         if not mach > 0.0:
             bad.append(f"mach={mach!r} (must be > 0)")
         raise ValueError("ImcController.evaluate: inputs not allowed: " + ", ".join(bad)
                          + " (every input must be finite)")
+
+
+class _Point:
+    """Per-call scratch of the law: the CDM coefficients at the measured state and the
+    constants of step 1 (attributes set by :meth:`ImcController.prepare` and its steps)."""
+
+    __slots__ = ("mach", "gamma", "alpha", "k", "sg", "cg", "c2", "c3", "c4", "c6", "c7", "kzt",
+                 "c10", "inv", "eta", "ct0e", "cd0e", "cl0e", "q0", "q1", "q2", "q3", "t0a",
+                 "t1a", "d0a", "l0a", "c8a", "c9a", "flags", "lo", "hi", "cap_lo", "cap_hi",
+                 "engine_hi", "base1", "base2", "mc6", "d_q", "ks1", "kp4", "kp5", "kp6",
+                 "den_small", "den_floor", "t1_small", "t1_floor", "fp_small")
+
+
+def _f_mg(x, c, p, z1, z2):
+    """F = z1' sin a - z2' cos a + k (d0 sin a + l0 cos a) and dF/da: the M and gamma rows of
+    step 1 with phi eliminated (exact variant)."""
+    s, co = math.sin(x), math.cos(x)
+    cda, cda2, cla = c[24], c[25], c[22]
+    d0 = p.cd0e + x * (cda + x * cda2)
+    l0 = p.cl0e + cla * x
+    k = p.k
+    f = z1 * s - z2 * co + k * (d0 * s + l0 * co)
+    fp = z1 * co + z2 * s + k * ((cda + 2.0 * x * cda2) * s + d0 * co + cla * co - l0 * s)
+    return f, fp
+
+
+def _f_g(x, c, p, z2, phi):
+    """G = k N0(a) + k t1(a) phi sin a - z2' and dG/da: the gamma row (M times 4.46
+    corrected) with a given phi (exact variant)."""
+    s, co = math.sin(x), math.cos(x)
+    cta, cta2, cta3, ctp, ctap, cta2p, cta3p, cla = c[11], c[12], c[13], c[14], c[15], c[16], c[17], c[22]
+    t0 = p.ct0e + x * (cta + x * (cta2 + x * cta3))
+    t0p = cta + x * (2.0 * cta2 + 3.0 * x * cta3)
+    t1 = ctp + x * (ctap + x * (cta2p + x * cta3p))
+    t1p = ctap + x * (2.0 * cta2p + 3.0 * x * cta3p)
+    l0 = p.cl0e + cla * x
+    k = p.k
+    f = k * (t0 * s + l0 + t1 * phi * s) - z2
+    fp = k * (t0p * s + t0 * co + cla + phi * (t1p * s + t1 * co))
+    return f, fp
 
 
 def _newton(fun, x0, args, lo, hi, maxit=40):

@@ -1,0 +1,209 @@
+r"""Command shaping and envelope protection for the IMC law: feasible M_r and gamma_r.
+
+Beyond the thesis.  The thesis feeds its Mach and flight-path commands to the law as steps.
+On this vehicle a flight-path step is not flyable: the law's angle-of-attack reference moves
+by ``dalpha_r/dgamma = -K2/G`` with ``G = d gamma_dot / d alpha ~ 0.08 1/s`` at the Table 4.2
+condition, so a +0.5 deg step asks for about 6 deg more alpha at once; the scramjet chokes and
+the elevator saturates within a second (measured on main 54907d1).  And a command held long
+enough climbs out of the region where the vehicle can hold its Mach: at M 8.89 a gamma of 1 deg
+climbs 154 ft/s.
+
+What.  Each command passes through
+
+1. **the envelope** (Table 2.2): ``M_r`` is limited to the Mach range with a margin
+   (flagged :attr:`GovernorFlag.MACH_COMMAND_LIMITED`);
+2. **altitude protection** on gamma_r: with the measured altitude h, speed V and Mach, the
+   ceiling ``h_c(M)`` (the highest altitude where the level trim needs at most
+   ``1.1 - phi_margin`` of fuel-to-air ratio: the vehicle can still hold its Mach at full
+   throttle, :mod:`hsv_components.envelope`) and the floor ``h_f`` (Table 2.2's lowest
+   altitude plus a margin)::
+
+       gamma_max = k_h (h_c - h) / V,   gamma_min = k_h (h_f - h) / V,
+       gamma_c = min(max(gamma_r, gamma_min), gamma_max)
+
+   so that a climb levels off towards the ceiling with the time constant ``1/k_h``
+   (flagged :attr:`GovernorFlag.CEILING_ACTIVE` / :attr:`GovernorFlag.FLOOR_ACTIVE`);
+3. **a rate- and acceleration-limited second-order filter** (per channel, state (r, r_dot))::
+
+       v_des = sat(k_p (c - r), rate_limit),   r_ddot = sat(k_v (v_des - r_dot), accel_limit)
+
+   whose linear part is ``s^2 + k_v s + k_v k_p`` (default k_v = 2, k_p = 0.5: a double pole
+   at -1 1/s, no overshoot).  The law gets r as its reference and r_dot as a feed-forward of
+   the imposed error dynamics (``gamma_dot = gamma_r_dot - K2 (gamma - gamma_r)``).
+
+Default limits: gamma 0.1 deg/s and 0.05 deg/s^2 (an alpha excursion of about 0.1/G ~ 1.3 deg
+at the Table 4.2 condition), Mach 0.01 1/s and 0.002 1/s^2 (above what the vehicle can do at
+full throttle, about 0.003 1/s, so a Mach step still meets the throttle limit, where the law
+gives the flight-path angle priority; see :mod:`hsv_components.controller.limit_aware`).
+
+The filter is an ODE (:meth:`CommandGovernor.derivatives`) that the monolithic reference
+integrates with the plant; a co-simulation slave integrates it with :meth:`advance` (Heun
+substeps of at most ``substep_s``, the measured altitude and speed held over the step).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntFlag
+from typing import Callable
+
+from ..units import DEG, FT
+
+__all__ = ["GovernorFlag", "GovernorSettings", "CommandGovernor", "DEFAULT_GOVERNOR"]
+
+
+class GovernorFlag(IntFlag):
+    """Bits of the governor's part of the limit flags."""
+
+    NONE = 0
+    #: M_r outside the Mach range (with margin): limited to it
+    MACH_COMMAND_LIMITED = 1 << 20
+    #: gamma_r above gamma_max: the ceiling protection levels the vehicle off
+    CEILING_ACTIVE = 1 << 21
+    #: gamma_r below gamma_min: the floor protection
+    FLOOR_ACTIVE = 1 << 22
+    #: the shaped gamma reference moves at its rate limit
+    GAMMA_RATE_LIMITED = 1 << 23
+    #: the shaped Mach reference moves at its rate limit
+    MACH_RATE_LIMITED = 1 << 24
+
+
+@dataclass(frozen=True)
+class GovernorSettings:
+    """Limits and gains of :class:`CommandGovernor` (SI)."""
+
+    gamma_rate_limit_rad_s: float = 0.1 * DEG
+    gamma_accel_limit_rad_s2: float = 0.05 * DEG
+    mach_rate_limit_1_s: float = 0.01
+    mach_accel_limit_1_s2: float = 0.002
+    #: position gain k_p and rate gain k_v of the filter [1/s]
+    position_gain_1_s: float = 0.5
+    rate_gain_1_s: float = 2.0
+    #: altitude protection gain k_h [1/s] (levels off with the time constant 1/k_h)
+    altitude_gain_1_s: float = 0.02
+    #: Mach range of the commands (Table 2.2's 8..12, 0.05 inside it)
+    mach_command_range: tuple[float, float] = (8.05, 11.95)
+    #: floor: Table 2.2's lowest altitude, 1,000 ft above it [m]
+    floor_altitude_m: float = 86_000.0 * FT
+    #: on/off of the altitude protection (ceiling and floor)
+    altitude_protection: bool = True
+    #: longest Heun substep of :meth:`CommandGovernor.advance` [s]
+    substep_s: float = 0.01
+
+    def __post_init__(self):
+        for name in ("gamma_rate_limit_rad_s", "gamma_accel_limit_rad_s2", "mach_rate_limit_1_s",
+                     "mach_accel_limit_1_s2", "position_gain_1_s", "rate_gain_1_s",
+                     "altitude_gain_1_s", "substep_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise ValueError(f"governor {name}={v!r} is not allowed: must be finite and > 0")
+        lo, hi = self.mach_command_range
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"governor mach_command_range={self.mach_command_range!r} is not "
+                             "allowed: needs finite lo < hi")
+
+
+DEFAULT_GOVERNOR = GovernorSettings()
+_MLIM = int(GovernorFlag.MACH_COMMAND_LIMITED)
+_CEIL = int(GovernorFlag.CEILING_ACTIVE)
+_FLOOR = int(GovernorFlag.FLOOR_ACTIVE)
+_GRATE = int(GovernorFlag.GAMMA_RATE_LIMITED)
+_MRATE = int(GovernorFlag.MACH_RATE_LIMITED)
+
+
+class CommandGovernor:
+    """The command shaping of the module docstring.
+
+    State ``s = [M_s, M_s_dot, gamma_s, gamma_s_dot]`` (the shaped references and their rates).
+
+    Parameters
+    ----------
+    settings : GovernorSettings
+    ceiling_m : callable ``mach -> altitude_m`` or None
+        The ceiling h_c(M); None: no ceiling (the floor still acts when protection is on).
+    """
+
+    def __init__(self, settings: GovernorSettings = DEFAULT_GOVERNOR,
+                 ceiling_m: Callable[[float], float] | None = None):
+        self.settings = settings
+        self.ceiling_m = ceiling_m
+        s = settings
+        self._g = (s.position_gain_1_s, s.rate_gain_1_s, s.gamma_rate_limit_rad_s,
+                   s.gamma_accel_limit_rad_s2, s.mach_rate_limit_1_s, s.mach_accel_limit_1_s2,
+                   s.altitude_gain_1_s)
+
+    @staticmethod
+    def initial_state(mach_ref: float, gamma_ref: float) -> list[float]:
+        """The filter at rest on the given references."""
+        return [float(mach_ref), 0.0, float(gamma_ref), 0.0]
+
+    def targets(self, mach_ref: float, gamma_ref: float, mach: float, altitude_m: float,
+                velocity_m_s: float) -> tuple[float, float, int, float]:
+        """The limited commands ``(M_c, gamma_c, flags, ceiling_m)`` (steps 1 and 2)."""
+        s = self.settings
+        flags = 0
+        lo, hi = s.mach_command_range
+        mc = mach_ref
+        if mc > hi:
+            mc, flags = hi, flags | _MLIM
+        elif mc < lo:
+            mc, flags = lo, flags | _MLIM
+        gc = gamma_ref
+        ceiling = math.inf
+        if s.altitude_protection:
+            kh = self._g[6]
+            if self.ceiling_m is not None:
+                ceiling = self.ceiling_m(mach)
+                gmax = kh * (ceiling - altitude_m) / velocity_m_s
+                if gc > gmax:
+                    gc, flags = gmax, flags | _CEIL
+            gmin = kh * (s.floor_altitude_m - altitude_m) / velocity_m_s
+            if gc < gmin:
+                gc, flags = gmin, flags | _FLOOR
+        return mc, gc, flags, ceiling
+
+    def _filter(self, r: float, rd: float, c: float, rate: float, accel: float):
+        kp, kv = self._g[0], self._g[1]
+        v = kp * (c - r)
+        limited = False
+        if v > rate:
+            v, limited = rate, True
+        elif v < -rate:
+            v, limited = -rate, True
+        a = kv * (v - rd)
+        if a > accel:
+            a = accel
+        elif a < -accel:
+            a = -accel
+        return a, limited
+
+    def derivatives(self, state, mach_c: float, gamma_c: float) -> tuple[list[float], int]:
+        """``(s_dot, rate flags)`` for the limited commands (step 3)."""
+        g = self._g
+        am, lm = self._filter(state[0], state[1], mach_c, g[4], g[5])
+        ag, lg = self._filter(state[2], state[3], gamma_c, g[2], g[3])
+        return [state[1], am, state[3], ag], (_MRATE if lm else 0) | (_GRATE if lg else 0)
+
+    def at_rest(self, state, mach_c: float, gamma_c: float) -> bool:
+        """The filter sits on its targets (the step can be skipped)."""
+        return (state[0] == mach_c and state[2] == gamma_c and state[1] == 0.0
+                and state[3] == 0.0)
+
+    def advance(self, state, mach_c: float, gamma_c: float, h_s: float) -> list[float]:
+        """The state after ``h_s`` with the limited commands held (Heun substeps)."""
+        s = list(state)
+        if not h_s > 0.0 or self.at_rest(s, mach_c, gamma_c):
+            return s
+        n = max(1, int(math.ceil(h_s / self.settings.substep_s - 1e-9)))
+        dt = h_s / n
+        for _ in range(n):
+            k1, _ = self.derivatives(s, mach_c, gamma_c)
+            p = [s[i] + dt * k1[i] for i in range(4)]
+            k2, _ = self.derivatives(p, mach_c, gamma_c)
+            s = [s[i] + 0.5 * dt * (k1[i] + k2[i]) for i in range(4)]
+        # land exactly on a reached target (no endless creep of the last ulp)
+        if abs(s[0] - mach_c) < 1e-12 and abs(s[1]) < 1e-12:
+            s[0], s[1] = mach_c, 0.0
+        if abs(s[2] - gamma_c) < 1e-14 and abs(s[3]) < 1e-14:
+            s[2], s[3] = gamma_c, 0.0
+        return s
