@@ -1,5 +1,16 @@
 """FMU ``HsvImcController``: the Indirect Manifold Construction controller (thesis Section 4.3).
 
+Two laws (parameter ``limit_aware``):
+
+* ``true`` (default, beyond the thesis): the limit-aware IMC,
+  :class:`hsv_components.controller.limit_aware.LimitAwareImc` -- the thesis's law with a
+  disturbance observer that matches the design model to the plant (``observer*``), command
+  shaping with ceiling and floor protection (``*_limit_*``, ``altitude_*``), and the thermal
+  choking boundary in step 1 (``engine_limit``).  It has internal states (the observer and the
+  reference filter), advanced over each communication step and kept in the FMU state; it
+  needs the actuator positions ``elevator_rad`` and ``fuel_air_ratio`` connected.
+* ``false``: the thesis's law alone (today's ``ImcController``; static, feedthrough only).
+
 A thin adapter (STYLE G6) around :class:`hsv_components.controller.imc.ImcController`,
 designed on the CDM fitted to the truth model.  The law is evaluated from the inputs present
 at each doStep (direct feedthrough: the outputs declare their dependency on the inputs), so a
@@ -32,14 +43,18 @@ Parameters
 """
 from __future__ import annotations
 
+from hsv_components.controller.governor import DEFAULT_GOVERNOR
 from hsv_components.controller.imc import DEFAULT_GAINS, ImcController, ImcFlag
+from hsv_components.controller.limit_aware import (CONTROLLER_PARAMETERS, DEFAULT_CEILING_PHI_MARGIN,
+                                                   NO_CEILING_ALTITUDE_M, Measurement, build_controller)
+from hsv_components.controller.observer import DEFAULT_OBSERVER_BANDWIDTHS_1_S
 from hsv_components.controller.trim_offset import TrimOffset, TrimOffsetImc, solve_trim_offset
 from hsv_components.units import DEG
 from hsv_fmu_support.slave import HsvSlave
 from hsv_fmu_support.table import INPUTS, PARAMETERS, boolean, integer, real
 
 _MEASURED = ("mach", "flight_path_angle_rad", "alpha_rad", "pitch_rate_rad_s", "altitude_m",
-             "eta1_m", "eta2_m", "eta3_m", "fuel_air_ratio", "mach_ref", "gamma_ref_rad")
+             "eta1_m", "eta2_m", "eta3_m", "elevator_rad", "fuel_air_ratio", "mach_ref", "gamma_ref_rad")
 _DEPS = _MEASURED
 _INIT = (PARAMETERS, INPUTS)
 #: the flags of a singular case of the law (handled, never NaN)
@@ -47,15 +62,30 @@ _SINGULAR = int(ImcFlag.ALPHA_REF_SINGULAR | ImcFlag.ALPHA_REF_NO_REAL_ROOT | Im
                 | ImcFlag.THRUST_EFFECTIVENESS_SMALL | ImcFlag.FIXED_POINT_NOT_CONVERGED)
 
 
+
+
 def _out(name: str, description: str, **kw):
     return real(name, "output", description, depends_on=_DEPS, initial_depends_on=_INIT, **kw)
+
+
+def _int_out(name: str, description: str):
+    return integer(name, "output", description, depends_on=_DEPS, initial_depends_on=_INIT)
+
+
+def _fixed(name: str, description: str, start: float, **kw):
+    return real(name, "parameter", description, start=float(start), **kw)
+
+
+_G = DEFAULT_GOVERNOR
+_L = DEFAULT_OBSERVER_BANDWIDTHS_1_S
 
 
 class HsvImcController(HsvSlave):
     """IMC controller FMU (see the module docstring)."""
 
     description = ("hsv-cosim Indirect Manifold Construction controller (thesis Section 4.3), "
-                   "sign-corrected, saturation-aware, designed on the CDM fitted to the truth model")
+                   "sign-corrected, saturation-aware, designed on the CDM fitted to the truth model; "
+                   "by default limit-aware (disturbance observer, command shaping, engine limit)")
     VARIABLES = (
         real("mach", "input", "measured Mach number [-]", start=8.89),
         real("flight_path_angle_rad", "input", "measured flight-path angle gamma [rad]", start=0.0),
@@ -65,6 +95,8 @@ class HsvImcController(HsvSlave):
         real("eta1_m", "input", "measured modal coordinate of bending mode 1 [m]", start=0.0),
         real("eta2_m", "input", "measured modal coordinate of bending mode 2 [m]", start=0.0),
         real("eta3_m", "input", "measured modal coordinate of bending mode 3 [m]", start=0.0),
+        real("elevator_rad", "input", "measured elevator position (actuator output) [rad]; used by the"
+             " limit-aware law's observer", start=0.18597),
         real("fuel_air_ratio", "input", "measured fuel-to-air ratio (actuator position) [-]", start=0.75),
         real("mach_ref", "input", "Mach number command M_r [-]", start=8.89),
         real("gamma_ref_rad", "input", "flight-path angle command gamma_r [rad]", start=0.0),
@@ -75,10 +107,22 @@ class HsvImcController(HsvSlave):
         _out("delta_e_zeta_rad", "interim elevator delta_e_zeta of Eq. 4.79 [rad]"),
         _out("delta_e_psi_rad", "interim elevator delta_e_psi of Eq. 4.80 [rad]"),
         _out("residual_4_79_rad", "residual of the resolved dependency delta_e_zeta (Eq. 4.79) [rad]"),
-        integer("iterations", "output", "evaluations of the step-1 fixed-point map in the last call",
-                depends_on=_DEPS, initial_depends_on=_INIT),
-        integer("flags", "output", "bit field of ImcFlag (saturation, moment cap, singular cases)",
-                depends_on=_DEPS, initial_depends_on=_INIT),
+        _out("mach_ref_shaped", "the Mach reference the law tracks (shaped command; the command itself"
+             " for the thesis law) [-]"),
+        _out("gamma_ref_shaped_rad", "the flight-path reference the law tracks [rad]"),
+        _out("mach_command_limited", "the Mach command limited to the envelope [-]"),
+        _out("gamma_command_limited_rad", "the flight-path command after the ceiling/floor protection [rad]"),
+        _out("d_mach_1_s", "observer: estimated mismatch of the design model's M_dot [1/s]"),
+        _out("d_gamma_rad_s", "observer: estimated mismatch of the design model's gamma_dot [rad/s]"),
+        _out("d_q_rad_s2", "observer: estimated mismatch of the design model's Q_dot [rad/s2]"),
+        _out("phi_upper_bound", "the active upper bound of step 1's fuel-to-air ratio (throttle, moment"
+             " cap, thermal choking) [-]"),
+        _out("ceiling_altitude_m", "the ceiling of the altitude protection at the measured Mach [m]"
+             " (Table 2.2's top altitude when there is none)"),
+        _int_out("iterations", "evaluations of the step-1 fixed-point map in the last call"),
+        _int_out("flags", "bit field of ImcFlag (saturation, moment cap, singular cases)"),
+        _int_out("limit_flags", "bit field of LimitFlag: which limit binds (ceiling, floor, rate limits,"
+                 " thrust-limited Mach, engine limit, alpha limit, elevator limit)"),
         boolean("elevator_cmd_beyond_limit", "output", "the elevator command is outside Table 2.1",
                 depends_on=_DEPS, initial_depends_on=_INIT),
         boolean("fuel_air_ratio_cmd_beyond_limit", "output", "the fuel-to-air ratio command is outside"
@@ -94,9 +138,36 @@ class HsvImcController(HsvSlave):
         boolean("saturation_aware", "parameter", "solve step 1 with phi limited to its range", start=True),
         real("moment_cap_deg", "parameter", "elevator margin of the throttle moment cap [deg]; 0: off",
              start=1.0, min=0.0),
-        boolean("trim_offset", "parameter", "beyond the thesis: at initialization, offset the law (in CDM input"
-                " coordinates) so that its commands equal trim_elevator_rad / trim_fuel_air_ratio at the"
-                " measured trim; no start transient from the CDM's model error", start=False),
+        boolean("limit_aware", "parameter", "beyond the thesis: the limit-aware law (observer, command shaping,"
+                " altitude protection, engine limit); false: the thesis's law alone", start=True),
+        boolean("observer", "parameter", "limit-aware law: model matching by the disturbance observer", start=True),
+        integer("observer_init", "parameter", "limit-aware law: 0 = the observer starts on a plant at rest"
+                " (a trim), 1 = with no mismatch", start=0, min=0, max=1),
+        _fixed("observer_bandwidth_mach_1_s", "observer bandwidth of the Mach channel [1/s]", _L[0], min=1e-6),
+        _fixed("observer_bandwidth_gamma_1_s", "observer bandwidth of the flight-path channel [1/s]", _L[1], min=1e-6),
+        _fixed("observer_bandwidth_q_1_s", "observer bandwidth of the pitch-rate channel [1/s]", _L[2], min=1e-6),
+        boolean("command_shaping", "parameter", "limit-aware law: rate/acceleration-limited references and"
+                " the altitude protection", start=True),
+        _fixed("gamma_rate_limit_rad_s", "rate limit of the flight-path reference [rad/s]",
+               _G.gamma_rate_limit_rad_s, min=1e-9),
+        _fixed("gamma_accel_limit_rad_s2", "acceleration limit of the flight-path reference [rad/s2]",
+               _G.gamma_accel_limit_rad_s2, min=1e-9),
+        _fixed("mach_rate_limit_1_s", "rate limit of the Mach reference [1/s]", _G.mach_rate_limit_1_s, min=1e-9),
+        _fixed("mach_accel_limit_1_s2", "acceleration limit of the Mach reference [1/s2]",
+               _G.mach_accel_limit_1_s2, min=1e-9),
+        boolean("altitude_protection", "parameter", "limit-aware law: level off below the ceiling (the"
+                " vehicle can still hold its Mach at full throttle) and above the floor", start=True),
+        _fixed("altitude_gain_1_s", "gain of the altitude protection (levels off with 1/gain) [1/s]",
+               _G.altitude_gain_1_s, min=1e-9),
+        _fixed("altitude_decel_m_s2", "vertical deceleration the altitude protection plans with [m/s2]",
+               _G.altitude_decel_m_s2, min=1e-9),
+        _fixed("ceiling_phi_margin", "thrust reserve of the ceiling: the level trim there needs 1.1 minus"
+               " this fuel-to-air ratio [-]", DEFAULT_CEILING_PHI_MARGIN, min=0.0, max=0.2),
+        boolean("engine_limit", "parameter", "limit-aware law: the thermal-choking boundary phi_max(M, alpha, h)"
+                " bounds step 1's fuel-to-air ratio", start=True),
+        boolean("trim_offset", "parameter", "thesis law only (limit_aware = false): at initialization, offset the"
+                " law (in CDM input coordinates) so that its commands equal trim_elevator_rad /"
+                " trim_fuel_air_ratio at the measured trim", start=False),
         real("trim_elevator_rad", "parameter", "the plant's trim elevator [rad] (used with trim_offset;"
              " the master links it from the plant's trim_elevator_rad)", start=0.0),
         real("trim_fuel_air_ratio", "parameter", "the plant's trim fuel-to-air ratio [-] (used with"
@@ -110,26 +181,33 @@ class HsvImcController(HsvSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self._ctrl: ImcController | None = None
+        self._ctrl = None
         self._built_with: tuple = ()
         self._warm: dict = {}
         #: the captured trim offset (d_elevator_rad, d_fuel_air_ratio, iterations, residual), None: off
         self._offset: tuple | None = None
 
     def _settings(self) -> tuple:
-        return (self.k1_1_s, self.k2_1_s, self.k3_1_s, self.k4_1_s, int(self.variant),
-                bool(self.saturation_aware), self.moment_cap_deg, self._offset)
+        """What the law was built from (a change rebuilds it)."""
+        return tuple(getattr(self, n) for n in CONTROLLER_PARAMETERS) + (self._offset,)
 
-    def _law(self) -> ImcController:
-        return ImcController(gains=(self.k1_1_s, self.k2_1_s, self.k3_1_s, self.k4_1_s),
-                             variant="thesis" if self.variant == 1 else "exact",
-                             saturation_aware=bool(self.saturation_aware),
-                             moment_cap_deg=self.moment_cap_deg if self.moment_cap_deg > 0 else None)
+    def _law_settings(self) -> dict:
+        return {n: getattr(self, n) for n in CONTROLLER_PARAMETERS}
+
+    def _imc(self) -> ImcController:
+        """The thesis's law with this FMU's settings (for the trim offset)."""
+        return build_controller({**self._law_settings(), "limit_aware": False})
 
     def _build(self) -> None:
-        law = self._law()
-        if self._offset is not None:
-            law = TrimOffsetImc(law, TrimOffset(*self._offset))
+        if self.limit_aware:
+            if self.trim_offset:
+                raise ValueError("trim_offset=true applies to the thesis law only (limit_aware=false): the"
+                                 " limit-aware law's observer removes the start transient itself")
+            law = build_controller(self._law_settings())
+        else:
+            law = self._imc()
+            if self._offset is not None:
+                law = TrimOffsetImc(law, TrimOffset(*self._offset))
         self._ctrl = law
         self._built_with = self._settings()
         self.trim_offset_elevator_rad = 0.0 if self._offset is None else float(self._offset[0])
@@ -137,19 +215,44 @@ class HsvImcController(HsvSlave):
 
     def _capture_offset(self) -> None:
         """Solve the trim offset at the inputs present at initialization (the trim)."""
-        c = solve_trim_offset(self._law(), self.mach, self.flight_path_angle_rad, self.alpha_rad,
+        c = solve_trim_offset(self._imc(), self.mach, self.flight_path_angle_rad, self.alpha_rad,
                               self.pitch_rate_rad_s, self.altitude_m, (self.eta1_m, self.eta2_m, self.eta3_m),
                               self.trim_elevator_rad, self.trim_fuel_air_ratio)
         self._offset = (c.offset.elevator_rad, c.offset.fuel_air_ratio, c.offset.iterations, c.offset.residual)
         self.log_info(f"trim offset captured: d_elevator {c.offset.elevator_rad:.6g} rad, d_fuel_air_ratio "
-                 f"{c.offset.fuel_air_ratio:.6g} ({c.offset.iterations} iterations, residual "
-                 f"{c.offset.residual:.2g})")
+                      f"{c.offset.fuel_air_ratio:.6g} ({c.offset.iterations} iterations, residual "
+                      f"{c.offset.residual:.2g})")
 
-    def _evaluate(self) -> None:
+    def _measurement(self) -> Measurement:
+        return Measurement(self.mach, self.flight_path_angle_rad, self.alpha_rad, self.pitch_rate_rad_s,
+                           self.altitude_m, (self.eta1_m, self.eta2_m, self.eta3_m), self.elevator_rad,
+                           self.fuel_air_ratio)
+
+    def _evaluate(self, step_size: float | None) -> None:
+        """Outputs from the current inputs; with the limit-aware law, ``step_size`` None: at the
+        internal state (initialization), else after advancing it over the step."""
         c = self._ctrl
-        out = c.evaluate(self.mach, self.flight_path_angle_rad, self.alpha_rad, self.pitch_rate_rad_s,
-                         self.altitude_m, (self.eta1_m, self.eta2_m, self.eta3_m), self.mach_ref,
-                         self.gamma_ref_rad, phi_measured=self.fuel_air_ratio)
+        if self.limit_aware:
+            if step_size is None:
+                full = c.output(self._measurement(), self.mach_ref, self.gamma_ref_rad)
+            else:
+                full = c.advance(self._measurement(), self.mach_ref, self.gamma_ref_rad, step_size)
+            out = full.law
+            self.mach_ref_shaped, self.gamma_ref_shaped_rad = full.mach_ref_shaped, full.gamma_ref_shaped_rad
+            self.mach_command_limited = full.mach_command_limited
+            self.gamma_command_limited_rad = full.gamma_command_limited_rad
+            self.d_mach_1_s, self.d_gamma_rad_s, self.d_q_rad_s2 = full.disturbance
+            self.ceiling_altitude_m = full.ceiling_altitude_m
+            self.limit_flags = int(full.limit_flags)
+        else:
+            out = c.evaluate(self.mach, self.flight_path_angle_rad, self.alpha_rad, self.pitch_rate_rad_s,
+                             self.altitude_m, (self.eta1_m, self.eta2_m, self.eta3_m), self.mach_ref,
+                             self.gamma_ref_rad, phi_measured=self.fuel_air_ratio)
+            self.mach_ref_shaped = self.mach_command_limited = self.mach_ref
+            self.gamma_ref_shaped_rad = self.gamma_command_limited_rad = self.gamma_ref_rad
+            self.d_mach_1_s = self.d_gamma_rad_s = self.d_q_rad_s2 = 0.0
+            self.ceiling_altitude_m = NO_CEILING_ALTITUDE_M
+            self.limit_flags = 0
         self.elevator_cmd_rad = out.elevator_cmd_rad
         self.fuel_air_ratio_cmd = out.fuel_air_ratio_cmd
         self.alpha_ref_rad = out.alpha_ref_rad
@@ -157,6 +260,7 @@ class HsvImcController(HsvSlave):
         self.delta_e_zeta_rad = out.delta_e_zeta_rad
         self.delta_e_psi_rad = out.delta_e_psi_rad
         self.residual_4_79_rad = out.residual_4_79
+        self.phi_upper_bound = out.phi_upper_bound
         self.iterations = int(out.iterations)
         self.flags = int(out.flags)
         self.elevator_cmd_beyond_limit = abs(out.elevator_cmd_rad) > 15.0 * DEG
@@ -166,19 +270,21 @@ class HsvImcController(HsvSlave):
 
     def initialize(self) -> None:
         self._offset = None
-        if self.trim_offset:
+        if self.trim_offset and not self.limit_aware:
             self._capture_offset()
         self._build()
-        self._evaluate()
+        if self.limit_aware:
+            self._ctrl.initialize(self._measurement())
+        self._evaluate(None)
 
     def step(self, current_time: float, step_size: float) -> bool:
         if self._ctrl is None:
             self._build()
-        self._evaluate()
+        self._evaluate(step_size)
         return True
 
     def on_tunable_changed(self, names: list[str]) -> None:
-        """A gain was changed between steps: rebuild the law, keep its warm start."""
+        """A gain was changed between steps: rebuild the law, keep its state."""
         if self._ctrl is not None:
             warm = self._ctrl.get_state()  # the captured trim offset is kept
             self._build()

@@ -193,10 +193,77 @@ def initialize(master: Master, sc: Scenario) -> None:
     master.initialize(start, stop_time_s=sc.scenario.stop_time_s, initial_links=links)
 
 
+def _plant_support():
+    """``fmus/hsv_fmu_support/plant.py``: the plant FMU's parameter record and start values."""
+    root = Path(__file__).resolve().parents[1]
+    if str(root / "fmus") not in sys.path:
+        sys.path.insert(0, str(root / "fmus"))
+    from hsv_fmu_support import plant
+    return plant
+
+
+def initial_condition_problems(sc: Scenario) -> list[str]:
+    """The problems of the plants' initial conditions that need no FMU: a truth-model plant
+    (``fmu = "plant"``) with ``init_mode = 0`` starts on the trim at its ``init_mach``,
+    ``init_altitude_m`` and ``init_flight_path_angle_rad`` (with its ``vehicle_parameters_json``,
+    ``flexible`` and dispersion multipliers, as the plant FMU trims); a condition without a trim
+    is reported with the binding limit and the highest trimmable altitude at that Mach
+    (:func:`hsv_components.envelope.explain_untrimmable`).  Parameters of a wrong type are left
+    to the check against the FMU."""
+    from hsv_components.envelope import explain_untrimmable
+    from hsv_components.errors import OutOfDomainError, TrimError
+    from hsv_components.params import DISPERSION_MULTIPLIERS
+    from hsv_components.trim import trim
+    from hsv_components.truth_model import TruthModel
+    probs = []
+    for name, comp in sc.components.items():
+        if comp.fmu != "plant":
+            continue
+        values = comp.si_parameters()
+        plant = _plant_support()
+        try:
+            if int(values.get("init_mode", 0)) != 0:
+                continue
+            mach = float(values.get("init_mach", plant.DEFAULT_INIT_MACH))
+            h = float(values.get("init_altitude_m", plant.DEFAULT_INIT_ALTITUDE_M))
+            gamma = float(values.get("init_flight_path_angle_rad", 0.0))
+            multipliers = {n: float(values[n]) for n in DISPERSION_MULTIPLIERS if n in values}
+            json_text = values.get("vehicle_parameters_json", "")
+            if not isinstance(json_text, str):
+                continue
+        except (TypeError, ValueError):
+            continue  # a parameter of the wrong type: check_against_fmus names it
+        try:
+            params = plant.vehicle_parameters(json_text, bool(values.get("flexible", True)), multipliers)
+        except ValueError as exc:  # what the plant FMU would refuse at initialization
+            probs.append(f"components.{name}.parameters: {exc}")
+            continue
+        try:
+            trim(TruthModel(params), mach=mach, altitude_m=h, gamma_rad=gamma)
+            continue
+        except (TrimError, OutOfDomainError):
+            pass
+        given = ", ".join(f"{k}={v!r}" for k, v in comp.parameters.items()
+                          if k.startswith(("init_mach", "init_altitude", "init_flight_path_angle")))
+        msg = explain_untrimmable(mach, h, gamma, params=params)
+        probs.append(f"components.{name}.parameters ({given or 'the default start'}; init_mode = 0 starts"
+                     f" the plant on the trim): {msg}")
+    return probs
+
+
+def check_initial_conditions(sc: Scenario, source: str) -> None:
+    """Raise :class:`ScenarioError` listing :func:`initial_condition_problems`, if any."""
+    probs = initial_condition_problems(sc)
+    if probs:
+        raise ScenarioError(source, probs)
+
+
 def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = None,
                  progress: bool = True) -> RunResult:
-    """Run a scenario file end to end; see the module docstring."""
+    """Run a scenario file end to end; see the module docstring.  The scenario is validated
+    first, its plants' initial conditions included (:func:`check_initial_conditions`)."""
     sc, digest = load_scenario(path)
+    check_initial_conditions(sc, str(path))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_wall = time.perf_counter()
@@ -279,8 +346,9 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
 _REFERENCE_PLANT_PARAMETERS = ("init_mode", "init_mach", "init_altitude_m", "init_flight_path_angle_rad",
                                "internal_step_max_s")
 #: (the scenario's unit rule turns a ``moment_cap_deg`` key into ``moment_cap_rad``; both are taken)
-_REFERENCE_CONTROLLER_PARAMETERS = ("k1_1_s", "k2_1_s", "k3_1_s", "k4_1_s", "variant", "saturation_aware",
-                                    "moment_cap_deg", "moment_cap_rad", "trim_offset")
+def _reference_controller_parameters() -> tuple[str, ...]:
+    from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS
+    return tuple(CONTROLLER_PARAMETERS) + ("moment_cap_rad", "trim_offset")
 
 
 def reference_setup(sc: Scenario, source: str):
@@ -332,7 +400,7 @@ def reference_setup(sc: Scenario, source: str):
     act_p = sc.components[names["actuator"]].si_parameters()
     for k in sorted(set(plant_p) - set(_REFERENCE_PLANT_PARAMETERS)):
         probs.append(f"components.{names['plant']}.parameters.{k}: not followed by the reference")
-    for k in sorted(set(ctrl_p) - set(_REFERENCE_CONTROLLER_PARAMETERS)):
+    for k in sorted(set(ctrl_p) - set(_reference_controller_parameters())):
         probs.append(f"components.{names['controller']}.parameters.{k}: not followed by the reference")
     for k in sorted(act_p):
         probs.append(f"components.{names['actuator']}.parameters.{k}: the reference uses the Table 2.1 actuators")
@@ -362,14 +430,24 @@ def reference_setup(sc: Scenario, source: str):
     commands = tuple(Command(t, v["mach_ref"], v["gamma_ref_rad"]) for t, v in sorted(times.items()))
     gains = tuple(float(ctrl_p.get(f"k{j}_1_s", DEFAULT_GAINS[j - 1])) for j in (1, 2, 3, 4))
     variant = "thesis" if int(ctrl_p.get("variant", 0)) == 1 else "exact"
+    from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS, build_controller
     from hsv_components.units import DEG
-    cap = float(ctrl_p["moment_cap_rad"]) / DEG if "moment_cap_rad" in ctrl_p else float(ctrl_p.get("moment_cap_deg", 1.0))
-    controller = ImcController(gains=gains, variant=variant, saturation_aware=bool(ctrl_p.get("saturation_aware", True)),
-                               moment_cap_deg=cap if cap > 0.0 else None)
+    settings = {k: v for k, v in ctrl_p.items() if k in CONTROLLER_PARAMETERS}
+    if "moment_cap_rad" in ctrl_p:
+        settings["moment_cap_deg"] = float(ctrl_p["moment_cap_rad"]) / DEG
+    limit_aware = bool(settings.get("limit_aware", CONTROLLER_PARAMETERS["limit_aware"]))
+    if limit_aware and bool(ctrl_p.get("trim_offset", False)):
+        raise ScenarioError(source, [f"components.{ctrl}.parameters.trim_offset=true applies to the thesis "
+                                     "law only (limit_aware = false)"])
+    try:
+        controller = build_controller(settings)
+    except ValueError as exc:
+        raise ScenarioError(source, [f"components.{ctrl}.parameters: {exc}"]) from None
     case = ReferenceCase(sc.scenario.name, mach0=mach0,
                          altitude0_m=float(plant_p.get("init_altitude_m", ReferenceCase.altitude0_m)),
                          commands=commands, stop_time_s=sc.scenario.stop_time_s,
-                         output_interval_s=sc.outputs.interval_s, gains=gains, variant=variant)
+                         output_interval_s=sc.outputs.interval_s, gains=gains, variant=variant,
+                         limit_aware=limit_aware)
     if bool(ctrl_p.get("trim_offset", False)):
         from hsv_components.reference import with_trim_offset
         controller = with_trim_offset(case, controller)
@@ -386,6 +464,7 @@ def reference_columns(res, names: dict[str, str]) -> dict[str, Any]:
                  f"{c}.elevator_cmd_rad": res.elevator_cmd_rad, f"{c}.fuel_air_ratio_cmd": res.fuel_air_ratio_cmd,
                  f"{c}.alpha_ref_rad": res.alpha_ref_rad, f"{c}.q_ref_rad_s": res.q_ref_rad_s,
                  f"{c}.flags": res.flags, f"{c}.mach_ref": res.mach_ref, f"{c}.gamma_ref_rad": res.gamma_ref})
+    cols.update({f"{c}.{k}": v for k, v in res.extra.get("controller", {}).items()})
     return cols
 
 
@@ -397,6 +476,7 @@ def run_reference(path: str | Path, out_dir: str | Path, method: str = "DOP853")
     output selection the reference has no counterpart for are listed in the metadata."""
     from hsv_components.reference import simulate
     sc, digest = load_scenario(path)
+    check_initial_conditions(sc, str(path))
     case, controller, names = reference_setup(sc, str(path))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -51,8 +51,8 @@ from .campaign_schema import CampaignSpec  # (it imports this module only inside
 
 BUILTIN_FMUS = ("plant", "cdm_plant", "actuator", "imc_controller", "lqr_controller",
                 "zero_dynamics_controller", "sensor")
-_UNIT_KEY_SUFFIXES = (("_ft_s", "_m_s", FT), ("_ft", "_m", FT), ("_deg_s", "_rad_s", DEG),
-                      ("_deg", "_rad", DEG))
+_UNIT_KEY_SUFFIXES = (("_ft_s", "_m_s", FT), ("_ft", "_m", FT), ("_deg_s2", "_rad_s2", DEG),
+                      ("_deg_s", "_rad_s", DEG), ("_deg", "_rad", DEG))
 _VALUE_UNITS = {"deg": ("_rad", DEG), "deg/s": ("_rad_s", DEG), "ft": ("_m", FT), "ft/s": ("_m_s", FT)}
 #: SI unit suffixes recognized in variable names (longest first); used to match connections
 UNIT_SUFFIXES = ("_rad_s2", "_rad_s", "_rad", "_m_s2", "_m_s", "_m2_m", "_m", "_N_m_m", "_N_m", "_Pa", "_K",

@@ -42,6 +42,7 @@ SUFFIX_UNITS: dict[str, UnitDefinition] = {
     "_rad_s2": UnitDefinition("rad/s2", rad=1, s=-2),
     "_s": UnitDefinition("s", s=1),
     "_1_s": UnitDefinition("1/s", s=-1),
+    "_1_s2": UnitDefinition("1/s2", s=-2),
     "_Pa": UnitDefinition("Pa", kg=1, m=-1, s=-2),
     "_N": UnitDefinition("N", kg=1, m=1, s=-2),
     "_N_m": UnitDefinition("N/m", kg=1, s=-2),          # force per unit width

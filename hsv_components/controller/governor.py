@@ -18,11 +18,14 @@ What.  Each command passes through
    throttle, :mod:`hsv_components.envelope`) and the floor ``h_f`` (Table 2.2's lowest
    altitude plus a margin)::
 
-       gamma_max = k_h (h_c - h) / V,   gamma_min = k_h (h_f - h) / V,
+       hdot_max(dh) = min(k_h dh, sqrt(2 a_v dh))  (dh >= 0),  k_h dh  (dh < 0)
+       gamma_max = hdot_max(h_c - h) / V,   gamma_min = -hdot_max(h - h_f) / V,
        gamma_c = min(max(gamma_r, gamma_min), gamma_max)
 
-   so that a climb levels off towards the ceiling with the time constant ``1/k_h``
-   (flagged :attr:`GovernorFlag.CEILING_ACTIVE` / :attr:`GovernorFlag.FLOOR_ACTIVE`);
+   so that a climb is slowed with at most the vertical deceleration a_v and levels off
+   towards the ceiling with the time constant ``1/k_h`` (flagged
+   :attr:`GovernorFlag.CEILING_ACTIVE` / :attr:`GovernorFlag.FLOOR_ACTIVE`); a vehicle above
+   the ceiling (or below the floor) is brought back with ``k_h``;
 3. **a rate- and acceleration-limited second-order filter** (per channel, state (r, r_dot))::
 
        v_des = sat(k_p (c - r), rate_limit),   r_ddot = sat(k_v (v_des - r_dot), accel_limit)
@@ -80,7 +83,10 @@ class GovernorSettings:
     position_gain_1_s: float = 0.5
     rate_gain_1_s: float = 2.0
     #: altitude protection gain k_h [1/s] (levels off with the time constant 1/k_h)
-    altitude_gain_1_s: float = 0.02
+    altitude_gain_1_s: float = 0.1
+    #: the vertical deceleration a_v [m/s^2] the altitude protection plans with (2 m/s^2 is a
+    #: flight-path rate of 0.043 deg/s at M 8.89, inside the filter's rate limit)
+    altitude_decel_m_s2: float = 2.0
     #: Mach range of the commands (Table 2.2's 8..12, 0.05 inside it)
     mach_command_range: tuple[float, float] = (8.05, 11.95)
     #: floor: Table 2.2's lowest altitude, 1,000 ft above it [m]
@@ -93,7 +99,7 @@ class GovernorSettings:
     def __post_init__(self):
         for name in ("gamma_rate_limit_rad_s", "gamma_accel_limit_rad_s2", "mach_rate_limit_1_s",
                      "mach_accel_limit_1_s2", "position_gain_1_s", "rate_gain_1_s",
-                     "altitude_gain_1_s", "substep_s"):
+                     "altitude_gain_1_s", "altitude_decel_m_s2", "substep_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise ValueError(f"governor {name}={v!r} is not allowed: must be finite and > 0")
@@ -151,16 +157,24 @@ class CommandGovernor:
         gc = gamma_ref
         ceiling = math.inf
         if s.altitude_protection:
-            kh = self._g[6]
             if self.ceiling_m is not None:
                 ceiling = self.ceiling_m(mach)
-                gmax = kh * (ceiling - altitude_m) / velocity_m_s
+                gmax = self._climb_rate_limit(ceiling - altitude_m) / velocity_m_s
                 if gc > gmax:
                     gc, flags = gmax, flags | _CEIL
-            gmin = kh * (s.floor_altitude_m - altitude_m) / velocity_m_s
+            gmin = -self._climb_rate_limit(altitude_m - s.floor_altitude_m) / velocity_m_s
             if gc < gmin:
                 gc, flags = gmin, flags | _FLOOR
         return mc, gc, flags, ceiling
+
+    def _climb_rate_limit(self, dh: float) -> float:
+        """hdot_max(dh) [m/s] towards a limit dh away (negative: beyond it)."""
+        kh = self._g[6]
+        lin = kh * dh
+        if dh <= 0.0:
+            return lin
+        root = math.sqrt(2.0 * self.settings.altitude_decel_m_s2 * dh)
+        return lin if lin < root else root
 
     def _filter(self, r: float, rd: float, c: float, rate: float, accel: float):
         kp, kv = self._g[0], self._g[1]

@@ -34,19 +34,22 @@ from dataclasses import dataclass
 from enum import IntFlag
 from typing import Any, Callable, NamedTuple, Sequence
 
-from ..units import DEG
+from ..units import DEG, FT
 from .governor import DEFAULT_GOVERNOR, CommandGovernor, GovernorFlag, GovernorSettings
 from .imc import ImcController, ImcFlag, ImcOutput
 from .observer import DEFAULT_OBSERVER_BANDWIDTHS_1_S, OBSERVER_INIT_MODES, DisturbanceObserver
 
 __all__ = ["LimitFlag", "Measurement", "LimitAwareOutput", "LimitAwareImc",
-           "LIMIT_AWARE_ALPHA_REF_LIMITS_RAD", "DEFAULT_CEILING_PHI_MARGIN"]
+           "LIMIT_AWARE_ALPHA_REF_LIMITS_RAD", "DEFAULT_CEILING_PHI_MARGIN", "NO_CEILING_ALTITUDE_M",
+           "CONTROLLER_PARAMETERS", "build_controller"]
 
 #: alpha_r limits of the limit-aware law [rad]: Table 2.2's -5..10 deg with 1 and 2 deg of
 #: margin (alpha overshoots alpha_r in a transient; high alpha also brings choking closer)
 LIMIT_AWARE_ALPHA_REF_LIMITS_RAD: tuple[float, float] = (-4.0 * DEG, 8.0 * DEG)
 #: thrust reserve of the ceiling: the level trim may need at most 1.1 - this of phi
 DEFAULT_CEILING_PHI_MARGIN = 0.1
+#: the ceiling reported when there is none below it: Table 2.2's top altitude, 135,000 ft [m]
+NO_CEILING_ALTITUDE_M = 135_000.0 * FT
 
 
 class LimitFlag(IntFlag):
@@ -169,6 +172,7 @@ class LimitAwareImc:
             from ..engine_limits import load_choking_limit
             engine_limit = load_choking_limit()
         self.engine_limit = engine_limit if use_engine_limit else None
+        self._engine_domain = None
         self.settings = _Settings(bool(use_observer), observer_init, bool(use_governor),
                                   bool(use_engine_limit))
         self._initialized = False
@@ -239,11 +243,26 @@ class LimitAwareImc:
     def _velocity(self, meas: Measurement) -> float:
         return meas.mach * self.law._atm(meas.altitude_m)[3]
 
+    def _engine_phi_max(self, meas: Measurement) -> float:
+        """The engine limit at the measured state, held inside the fit's domain (a measurement
+        a little outside the envelope is the plant's concern: it stops there)."""
+        el = self.engine_limit
+        lim = self._engine_domain
+        if lim is None:
+            lim = self._engine_domain = (tuple(el.mach_range), tuple(el.alpha_range_rad),
+                                         tuple(el.altitude_range_m))
+        (m_lo, m_hi), (a_lo, a_hi), (h_lo, h_hi) = lim
+        m = min(max(meas.mach, m_lo), m_hi)
+        a = min(max(meas.alpha_rad, a_lo), a_hi)
+        h = min(max(meas.altitude_m, h_lo), h_hi)
+        return el.phi_max(m, a, h, meas.eta_m)
+
     def _targets(self, meas: Measurement, mach_ref: float, gamma_ref: float):
         if not self.settings.use_governor:
-            return mach_ref, gamma_ref, 0, math.inf
-        return self.governor.targets(mach_ref, gamma_ref, meas.mach, meas.altitude_m,
-                                     self._velocity(meas))
+            return mach_ref, gamma_ref, 0, NO_CEILING_ALTITUDE_M
+        mc, gc, flags, ceiling = self.governor.targets(mach_ref, gamma_ref, meas.mach,
+                                                       meas.altitude_m, self._velocity(meas))
+        return mc, gc, flags, min(ceiling, NO_CEILING_ALTITUDE_M)
 
     def _evaluate(self, meas: Measurement, mach_ref: float, gamma_ref: float, p=None,
                   f=None) -> tuple[LimitAwareOutput, tuple, list[float]]:
@@ -268,7 +287,7 @@ class LimitAwareImc:
             gdot = [0.0, 0.0, 0.0, 0.0]
         phi_upper = None
         if self.engine_limit is not None:
-            phi_upper = self.engine_limit.phi_max(meas.mach, meas.alpha_rad, meas.altitude_m)
+            phi_upper = self._engine_phi_max(meas)
         # the filter's rates are fed forward: the law imposes M_dot = M_s_dot - K1 (M - M_s) and
         # gamma_dot = gamma_s_dot - K2 (gamma - gamma_s), i.e. the mismatch estimate minus them
         out = law.evaluate_at(p, meas.q_rad_s, m_s, g_s, meas.fuel_air_ratio, d[0] - m_s_dot,
@@ -331,3 +350,88 @@ class LimitAwareImc:
                 self._gov = self.governor.advance(self._gov, mc, gc, h_s)
         self._y0, self._f0 = y, f
         return self._evaluate(meas, mach_ref, gamma_ref, p, f)[0]
+
+
+# ----------------------------------------------------------------------------------------
+# One builder for the controller FMU and the monolithic reference
+# ----------------------------------------------------------------------------------------
+def _controller_defaults() -> dict[str, Any]:
+    from .imc import DEFAULT_GAINS
+    g, lb = DEFAULT_GOVERNOR, DEFAULT_OBSERVER_BANDWIDTHS_1_S
+    return {
+        "k1_1_s": DEFAULT_GAINS[0], "k2_1_s": DEFAULT_GAINS[1], "k3_1_s": DEFAULT_GAINS[2],
+        "k4_1_s": DEFAULT_GAINS[3], "variant": 0, "saturation_aware": True, "moment_cap_deg": 1.0,
+        "limit_aware": True, "observer": True, "observer_init": 0,
+        "observer_bandwidth_mach_1_s": lb[0], "observer_bandwidth_gamma_1_s": lb[1],
+        "observer_bandwidth_q_1_s": lb[2], "command_shaping": True,
+        "gamma_rate_limit_rad_s": g.gamma_rate_limit_rad_s,
+        "gamma_accel_limit_rad_s2": g.gamma_accel_limit_rad_s2,
+        "mach_rate_limit_1_s": g.mach_rate_limit_1_s, "mach_accel_limit_1_s2": g.mach_accel_limit_1_s2,
+        "altitude_protection": True, "altitude_gain_1_s": g.altitude_gain_1_s,
+        "altitude_decel_m_s2": g.altitude_decel_m_s2,
+        "ceiling_phi_margin": DEFAULT_CEILING_PHI_MARGIN, "engine_limit": True,
+    }
+
+
+#: the controller FMU's law parameters and their defaults (SI names, as the FMU declares them)
+CONTROLLER_PARAMETERS: dict[str, Any] = _controller_defaults()
+
+
+def build_controller(settings: dict[str, Any] | None = None) -> "ImcController | LimitAwareImc":
+    """The controller the FMU ``HsvImcController`` runs, from its parameters.
+
+    Parameters
+    ----------
+    settings : dict, optional
+        Any of :data:`CONTROLLER_PARAMETERS` (missing ones take their defaults).
+
+    Returns
+    -------
+    LimitAwareImc (``limit_aware`` true) or ImcController (the thesis's law)
+
+    Raises
+    ------
+    ValueError
+        For an unknown parameter name or a value not allowed (naming it).
+    """
+    s = dict(CONTROLLER_PARAMETERS)
+    unknown = sorted(set(settings or {}) - set(s))
+    if unknown:
+        raise ValueError(f"controller parameters {unknown} are not known; allowed: {sorted(s)}")
+    s.update(settings or {})
+    variant = int(s["variant"])
+    if variant not in (0, 1):
+        raise ValueError(f"controller parameter variant={s['variant']!r} is not allowed: 0 (exact) or 1 (thesis)")
+    init = int(s["observer_init"])
+    if init not in (0, 1):
+        raise ValueError(f"controller parameter observer_init={s['observer_init']!r} is not allowed: 0 "
+                         "(steady) or 1 (zero)")
+    cap = float(s["moment_cap_deg"])
+    limit_aware = bool(s["limit_aware"])
+    from .imc import ALPHA_REF_LIMITS_RAD
+    law = ImcController(gains=(s["k1_1_s"], s["k2_1_s"], s["k3_1_s"], s["k4_1_s"]),
+                        variant="thesis" if variant == 1 else "exact",
+                        saturation_aware=bool(s["saturation_aware"]),
+                        moment_cap_deg=cap if cap > 0.0 else None,
+                        alpha_ref_limits_rad=LIMIT_AWARE_ALPHA_REF_LIMITS_RAD if limit_aware
+                        else ALPHA_REF_LIMITS_RAD)
+    if not limit_aware:
+        return law
+    gov = GovernorSettings(
+        gamma_rate_limit_rad_s=float(s["gamma_rate_limit_rad_s"]),
+        gamma_accel_limit_rad_s2=float(s["gamma_accel_limit_rad_s2"]),
+        mach_rate_limit_1_s=float(s["mach_rate_limit_1_s"]),
+        mach_accel_limit_1_s2=float(s["mach_accel_limit_1_s2"]),
+        altitude_gain_1_s=float(s["altitude_gain_1_s"]),
+        altitude_decel_m_s2=float(s["altitude_decel_m_s2"]),
+        altitude_protection=bool(s["altitude_protection"]))
+    ceiling = None
+    if bool(s["command_shaping"]) and bool(s["altitude_protection"]):
+        from ..envelope import ceiling_table
+        ceiling = ceiling_table(float(s["ceiling_phi_margin"])).altitude_m
+    return LimitAwareImc(
+        law, observer_bandwidths_1_s=(s["observer_bandwidth_mach_1_s"], s["observer_bandwidth_gamma_1_s"],
+                                      s["observer_bandwidth_q_1_s"]),
+        use_observer=bool(s["observer"]), observer_init=("steady", "zero")[init], governor=gov,
+        use_governor=bool(s["command_shaping"]), ceiling=ceiling,
+        use_engine_limit=bool(s["engine_limit"]))
