@@ -5,6 +5,8 @@ Sub-commands so far (the truth model, its trim, linearization, calibration and t
 * ``hsv-cosim trim --mach 8.89 --altitude-ft 104007 --gamma-deg 0 [--json]
   [--multiplier drag_multiplier=1.1 ...]`` (the dispersion multipliers of the truth model)
 * ``hsv-cosim linearize --mach 8.89 --altitude-ft 104007 [--json]``
+* ``hsv-cosim envelope [--json] [-o DIR] [--write]``: the trimmable envelope (trims over M x h,
+  highest trimmable altitude and ceilings per Mach; ``hsv_components/envelope.py``)
 * ``hsv-cosim calibrate [--write]``
 * ``hsv-cosim cdm-fit [--write]`` and ``hsv-cosim cdm-validate [--json]``
 * ``hsv-cosim report [-o DIR]``: trims, linearization, CDM fit and validation, with plots.
@@ -121,7 +123,75 @@ def cmd_linearize(args) -> int:
     print("  rigid poles:                 " + ", ".join(fmt(z) for z in lin.rigid_poles))
     print("  rigid zeros de -> gamma:     " + ", ".join(fmt(z) for z in lin.rigid_zeros_elevator_gamma))
     print(f"  short period (real) {cls['short_period_rad_s']}, RHP zero de->gamma {cls['rhp_zero_elevator_gamma_rad_s']}")
+    if lin.one_sided:
+        print("  one-sided differences (on the edge of the model's domain): "
+              + ", ".join(f"{k} {v}" for k, v in lin.one_sided.items()))
     return 0
+
+
+def cmd_envelope(args) -> int:
+    from pathlib import Path
+    from hsv_components.envelope import trim_envelope, write_envelope
+    emap = trim_envelope()
+    written = []
+    if args.write:
+        written.append(write_envelope(emap=emap))
+    if args.output:
+        from orchestration.envelope_plot import plot_envelope
+        out = Path(args.output)
+        written.append(write_envelope(out / "envelope.json", emap))
+        written.append(plot_envelope(emap, out / "envelope.png"))
+    if args.json:
+        print(emap.to_json())
+    else:
+        print_envelope_table(emap)
+    for path in written:
+        print(f"written: {path}", file=sys.stderr)
+    return 0
+
+
+def print_envelope_table(emap) -> None:
+    """The per-Mach limits of an :class:`~hsv_components.envelope.EnvelopeMap` (altitudes in ft)."""
+    from hsv_components.envelope import load_envelope
+    margins = [m for m in emap.phi_margins if m > 0.0]
+
+    def ft(h):
+        return "-" if h is None else f"{h / FT:,.0f}"
+
+    print(f"Trimmable envelope of the truth model, level flight ({len(emap.machs)} Machs x"
+          f" {len(emap.altitudes_m)} altitudes, {emap.altitudes_ft[0]:,.0f}-{emap.altitudes_ft[-1]:,.0f} ft;"
+          f" {emap.trims} trims in {emap.wall_time_s:.1f} s; parameters '{emap.parameters_label}')")
+    print(f"  ceiling at margin m: the highest altitude with trim phi <= phi_available - m, where"
+          f" phi_available = min({emap.phi_max:g}, the phi that chokes the combustor)")
+    head = "".join(f" {'m=' + format(m, 'g'):>9s}" for m in margins)
+    print(f"  {'Mach':>5s} {'lowest ft':>9s} {'highest ft':>10s}  {'limit above':21s}{head}"
+          f"  {'phi_avail':>9s} {'full-throttle':>14s}")
+    print(f"  {'':5s} {'(trim)':>9s} {'(trim)':>10s}  {'':21s}{'ceiling ft':>{len(head)}s}"
+          f"  {'(at top)':>9s} {'choking margin':>14s}")
+    for i, lim in enumerate(emap.limits):
+        at = {round(c.phi_margin, 12): c for c in lim.ceilings}
+        cells = "".join(f" {ft(at[round(m, 12)].altitude_m) if round(m, 12) in at else '-':>9s}"
+                        for m in margins)
+        top = f"{lim.ceilings[0].phi_available:.4f}" if lim.ceilings else "-"
+        chk = [pt.full_throttle_choking_margin for pt in emap.points[i] if pt.trimmed]
+        worst = f"{min(chk):+.4f}" if chk else "-"
+        print(f"  {lim.mach:5.2f} {ft(lim.floor_altitude_m):>9s} {ft(lim.max_trim_altitude_m):>10s}  "
+              f"{lim.limit_above or '-':21s}{cells}  {top:>9s} {worst:>14s}")
+    print("  full-throttle choking margin: the smallest 1 - Tt3/Tt* at phi = 1.1 with the trim alpha"
+          " and elevator over the trimmed altitudes (< 0: full throttle chokes)")
+    try:
+        shipped = load_envelope()
+    except FileNotFoundError:
+        print("  no shipped table hsv_components/data/envelope.json: write it with --write")
+        return
+    pairs = [(a, b) for la, lb in zip(emap.limits, shipped.limits) for a, b in zip(la.ceilings, lb.ceilings)]
+    if (shipped.machs == emap.machs and shipped.parameters_sha256 == emap.parameters_sha256
+            and len(pairs) == sum(len(la.ceilings) for la in emap.limits)):
+        worst = max(abs(a.altitude_m - b.altitude_m) for a, b in pairs)
+        print(f"  the shipped table hsv_components/data/envelope.json agrees to {worst:.3g} m")
+    else:
+        print("  the shipped table hsv_components/data/envelope.json is of another grid or parameter"
+              " set: regenerate it with 'hsv-cosim envelope --write'")
 
 
 def cmd_calibrate(args) -> int:
@@ -178,12 +248,17 @@ def cmd_run(args) -> int:
     print(f"  {st['accepted_steps']} accepted, {st['rejected_steps']} rejected steps; h in "
           f"[{st['smallest_step_s']}, {st['largest_step_s']}] s; wall {st['wall_time_s']:.2f} s "
           f"(master {st['master_time_s']:.2f} s); results in {res.out_dir}")
+    from orchestration.limits_report import limits_lines
+    for line in limits_lines(res.metadata.get("limits", {})):
+        print(f"  {line}")
     return 0 if res.completed else 3
 
 
 def cmd_validate(args) -> int:
+    from orchestration.run import check_initial_conditions
     from orchestration.scenario import load_scenario
     sc, digest = load_scenario(args.scenario)
+    check_initial_conditions(sc, args.scenario)
     if args.with_fmus:
         from orchestration.run import build_master
         build_master(sc, args.scenario).terminate()
@@ -310,6 +385,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("linearize", help="trim, linearize, poles and transmission zeros")
     _condition_args(p)
     p.set_defaults(func=cmd_linearize)
+    p = sub.add_parser("envelope", help="the trimmable envelope: trims over M x h, the highest trimmable"
+                       " altitude and the ceiling (thrust reserve) per Mach",
+                       description="Trim the truth model in level flight on M 8-12 (step 0.25) x"
+                       " 85,000-135,000 ft (step 2,500 ft) and refine per Mach the highest trimmable"
+                       " altitude and the ceiling at the phi margins 0.05-0.2 (hsv_components/envelope.py).")
+    p.add_argument("--json", action="store_true",
+                   help="print the full map as strict JSON (null for a missing value) instead of the table")
+    p.add_argument("-o", "--output", default=None, metavar="DIR",
+                   help="also write DIR/envelope.json and the figure DIR/envelope.png")
+    p.add_argument("--write", action="store_true",
+                   help="rewrite the shipped table hsv_components/data/envelope.json")
+    p.set_defaults(func=cmd_envelope)
     p = sub.add_parser("calibrate", help="fit the uncertain truth-model parameters to the thesis trims")
     p.add_argument("--write", action="store_true")
     p.add_argument("--verbose", action="store_true")

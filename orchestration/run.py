@@ -333,11 +333,18 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
             "results_base": sc.outputs.file,
         }
         if writer is not None:
+            meta["limits"] = _limits(writer.as_arrays(), sc)
             writer.close(meta)
         else:
             (out / "metadata.json").write_text(json.dumps(meta, indent=2, default=str))
         master.terminate()
     return RunResult(out, completed, stop_reason, master.stats.to_dict(), meta)
+
+
+def _limits(columns: dict, sc: Scenario) -> dict:
+    """The limit-aware controllers' limit report (:mod:`orchestration.limits_report`)."""
+    from orchestration.limits_report import limits_summary
+    return limits_summary(columns, [n for n, c in sc.components.items() if c.fmu == "imc_controller"])
 
 
 # ---------------------------------------------------------------------------------------
@@ -504,5 +511,6 @@ def run_reference(path: str | Path, out_dir: str | Path, method: str = "DOP853")
         "wall_time_s": time.perf_counter() - t_wall,
         "results_base": sc.outputs.file,
     }
+    meta["limits"] = _limits(writer.as_arrays(), sc)
     writer.close(meta)
     return RunResult(out, res.completed, res.stop_reason, {}, meta)
