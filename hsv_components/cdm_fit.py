@@ -10,7 +10,10 @@
   :func:`fitted_cdm_model`.
 * :func:`validate` -- thesis Table 2.4: 99 truth-model trims spanning the envelope (11 per
   Mach number at 9 Mach numbers), the average state derivatives of the truth model and of
-  the CDM at those trims.
+  the CDM at those trims.  The trims span the *trimmable* band of each Mach, 85,000 ft to
+  about 111,000--112,500 ft, not the 135,000 ft of Table 2.2: above it phi would pass 1.1
+  (or the combustor choke, at M 8); the result and the printout state the band and the limit
+  (:mod:`hsv_components.envelope`, ``docs/truth_model.md``, "The trimmable envelope").
 
 Reference geometry: S = 17 ft^2/ft and cbar = 17 ft, the reference values of the Parker et al.
 CDM (``hsv_model_facts.md`` Section 4); they only scale the coefficients.
@@ -204,26 +207,57 @@ def validation_trims(model: TruthModel, machs=VALIDATION_MACHS, per_mach: int = 
                      scan: int = 41) -> list:
     """Truth-model trims spanning the envelope: at each Mach, ``per_mach`` altitudes spread evenly
     over the band of the Table 2.2 altitudes where the vehicle is trimmable (found by a scan)."""
+    return _validation_trims(model, machs, per_mach, scan)[0]
+
+
+def _validation_trims(model: TruthModel, machs, per_mach: int, scan: int) -> tuple[list, list]:
+    """:func:`validation_trims` and, per Mach, the band sampled: its lowest and highest altitude
+    and the limits that end it (:func:`hsv_components.envelope.binding_limit` of the nearest
+    untrimmable scanned altitude beyond it; None at the Table 2.2 limit)."""
+    from .envelope import binding_limit
     p = model.params
     h_lo, h_hi = p.altitude_range_m
-    out = []
+    out, bands = [], []
     for mach in machs:
-        ok = []
+        ok, failed = [], {}
         for h in np.linspace(h_lo, h_hi, scan):
             try:
                 trim(model, mach=float(mach), altitude_m=float(h))
                 ok.append(float(h))
-            except (TrimError, OutOfDomainError):
-                pass
+            except (TrimError, OutOfDomainError) as exc:
+                failed[float(h)] = binding_limit(exc)
         if len(ok) < 2:
             raise TrimError(f"validation: at mach={mach:.6g} fewer than 2 of {scan} altitudes in "
                             f"[{h_lo:.6g}, {h_hi:.6g}] m are trimmable")
+        lo, hi = min(ok), max(ok)
+        above = [h for h in failed if h > hi]
+        below = [h for h in failed if h < lo]
+        bands.append({"mach": float(mach), "lowest_altitude_ft": lo / FT, "highest_altitude_ft": hi / FT,
+                      "limit_below": failed[max(below)] if below else None,
+                      "limit_above": failed[min(above)] if above else None})
         guess = None
-        for h in np.linspace(min(ok), max(ok), per_mach):
+        for h in np.linspace(lo, hi, per_mach):
             tr = trim(model, mach=float(mach), altitude_m=float(h), guess=guess)
             guess = tr
             out.append(tr)
-    return out
+    return out, bands
+
+
+def _sampled_range(bands: list, scan: int) -> dict:
+    """The altitude range the validation trims span, and why it is not Table 2.2's."""
+    lo = min(b["lowest_altitude_ft"] for b in bands)
+    hi = max(b["highest_altitude_ft"] for b in bands)
+    limits = {}
+    for b in bands:
+        if b["limit_above"] is not None:
+            limits.setdefault(b["limit_above"], []).append(b["mach"])
+    why = "; ".join(f"{name} at M {', '.join(f'{m:g}' for m in ms)}" for name, ms in limits.items())
+    return {
+        "lowest_altitude_ft": lo, "highest_altitude_ft": hi,
+        "why": ("the trims span, per Mach, the altitudes of Table 2.2 where the truth model trims in"
+                f" level flight (a scan of {scan} altitudes from 85,000 to 135,000 ft); above the band no"
+                f" trim exists ({why or 'none'}): the trimmable envelope, docs/truth_model.md"),
+    }
 
 
 def validate(params: VehicleParameters | None = None, cdm: CdmModel | None = None) -> dict:
@@ -232,7 +266,7 @@ def validate(params: VehicleParameters | None = None, cdm: CdmModel | None = Non
     model = TruthModel(p)
     cdm = cdm or fitted_cdm_model(p)
     t0 = time.perf_counter()
-    trims = validation_trims(model)
+    trims, bands = _validation_trims(model, VALIDATION_MACHS, TRIMS_PER_MACH, 41)
     tm = np.array([model.derivatives(0.0, tr.state, tr.input) for tr in trims])
     cd = np.array([cdm_derivatives(0.0, tr.state, tr.input, cdm) for tr in trims])
     units = {"V_dot_ft_s2": (_S.VELOCITY, 1 / FT), "alpha_dot_deg_s": (_S.ALPHA, 1 / DEG),
@@ -247,6 +281,8 @@ def validate(params: VehicleParameters | None = None, cdm: CdmModel | None = Non
     return {
         "n_trims": len(trims),
         "machs": [float(m) for m in VALIDATION_MACHS],
+        "sampled_altitude_range": _sampled_range(bands, 41),
+        "altitude_bands": bands,
         "trims": [{"mach": tr.mach, "altitude_ft": tr.altitude_m / FT, "alpha_deg": tr.alpha_rad / DEG,
                    "elevator_deg": tr.elevator_rad / DEG, "fuel_air_ratio": tr.fuel_air_ratio}
                   for tr in trims],
@@ -258,6 +294,13 @@ def validate(params: VehicleParameters | None = None, cdm: CdmModel | None = Non
 
 def print_table(res: dict) -> None:
     print(f"Table 2.4 (thesis): average state derivatives at {res['n_trims']} truth-model trims")
+    rng = res.get("sampled_altitude_range")
+    if rng is not None:
+        print(f"  trims sampled at {rng['lowest_altitude_ft']:,.0f}-{rng['highest_altitude_ft']:,.0f} ft,"
+              f" not up to 135,000 ft: {rng['why']}")
+        for b in res["altitude_bands"]:
+            print(f"    M {b['mach']:5.2f}: {b['lowest_altitude_ft']:9,.0f}-{b['highest_altitude_ft']:9,.0f} ft"
+                  f" (above: {b['limit_above'] or 'the Table 2.2 limit'})")
     print(f"  {'state derivative':22s} {'TM':>12s} {'CDM':>12s}   {'mean |CDM|':>12s} {'max |CDM|':>12s}")
     for name, row in res["table_2_4"].items():
         print(f"  {name:22s} {row['tm_mean']:12.5g} {row['cdm_mean']:12.5g}   "

@@ -5,7 +5,8 @@ python-control convention ``f(t, x, u, params) -> xdot`` and on plain
 state-space matrices.
 
 * :func:`jacobians` -- ``A = df/dx`` and ``B = df/du`` by central differences
-  with a per-component step.
+  with a per-component step; one-sided (second order, pointing inward) where a central step
+  would leave the domain of ``f`` (a box, or an ``inside`` predicate).
 * :func:`poles` -- eigenvalues of ``A``, sorted by real part, largest first.
 * :func:`transmission_zeros` -- invariant zeros of ``(A, B, C, D)`` from the
   Rosenbrock system pencil.
@@ -39,8 +40,11 @@ def _per_component(value: Any, n: int, name: str, default: float) -> np.ndarray:
 
 
 def jacobians(f: Callable[[float, np.ndarray, np.ndarray, Any], Any], x0, u0, params=None,
-              t: float = 0.0, rel_step=None, abs_step=None) -> tuple[np.ndarray, np.ndarray]:
-    """Jacobians ``A = df/dx`` and ``B = df/du`` of ``f(t, x, u, params)`` by central differences.
+              t: float = 0.0, rel_step=None, abs_step=None, *, lower=None, upper=None,
+              inside: Callable[[np.ndarray, np.ndarray], bool] | None = None,
+              domain_errors: tuple[type[BaseException], ...] = (), return_directions: bool = False):
+    """Jacobians ``A = df/dx`` and ``B = df/du`` of ``f(t, x, u, params)`` by finite differences:
+    central, or one-sided where a central step would leave the domain of ``f``.
 
     Parameters
     ----------
@@ -62,11 +66,31 @@ def jacobians(f: Callable[[float, np.ndarray, np.ndarray, Any], Any], x0, u0, pa
         Default 1.0 for every component.  Give the size a component *could* reasonably have
         (e.g. 0.01 rad for ``alpha``, 1e-3 m for a modal coordinate) so that a component that
         happens to be zero at the linearization point still gets a step matched to its scale.
+    lower, upper : float or array_like of shape (n + m,), optional
+        The box of ``z = [x, u]`` where ``f`` is defined (default unbounded, ``-inf``/``inf`` for
+        no bound on a component).  ``z0`` must lie in it.
+    inside : callable, optional
+        ``inside(x, u) -> bool``: False where ``f`` is not defined although the point is in the
+        box (e.g. a Mach number ``V / a(h)`` that couples two components).
+    domain_errors : tuple of exception types, optional
+        Exceptions of ``f`` that mean "outside its domain" (e.g. the model's
+        :class:`~hsv_components.errors.OutOfDomainError`): a step point where ``f`` raises one
+        of them is treated as outside the box.  Default: none (every exception propagates).
+    return_directions : bool, optional
+        Also return the direction used per component of ``z``.
 
     Returns
     -------
     A : ndarray, shape (n, n)
     B : ndarray, shape (n, m)
+    directions : ndarray of int, shape (n + m,)
+        Only with ``return_directions``: 0 central, +1 forward, -1 backward.
+
+    Raises
+    ------
+    ValueError
+        For bad arguments, ``z0`` outside the box, or a component that cannot be stepped in
+        either direction inside the domain.
 
     Notes
     -----
@@ -84,30 +108,100 @@ def jacobians(f: Callable[[float, np.ndarray, np.ndarray, Any], Any], x0, u0, pa
     not produce a zero (or denormal) step.  Each step is made exactly representable
     (``h = (z + h) - z``) so that the divisor is the step actually taken.
 
-    Cost: ``2 (n + m) + 1`` evaluations of ``f`` (the extra one checks the output length).
+    **On the boundary of the domain.**  Where ``z0 + h_j e_j`` or ``z0 - h_j e_j`` is outside the
+    box, not ``inside`` or makes ``f`` raise one of ``domain_errors``, column ``j`` is the
+    one-sided three-point difference pointing inward,
+    ``(-3 f(z) + 4 f(z + s h e_j) - f(z + 2 s h e_j)) / (2 s h)`` for the direction ``s = +-1``
+    (written for the spacings actually taken): second order like the central one, with a
+    truncation error of about ``h^2 |f'''| / 3``, twice the central one's bound ``h^2 |f'''| / 6``
+    (Fornberg, Math. Comp. 51, 1988, the weights of the three-point one-sided stencil).  If the
+    far point ``z + 2 s h e_j`` is outside too, the first-order two-point difference is used.  This
+    is what a trim on an input limit (phi = 1.1 at the highest trimmable altitude) or on the edge
+    of the flight envelope needs, where a central step would make ``f`` raise.
+
+    Cost: ``2 (n + m) + 1`` evaluations of ``f`` (the extra one checks the output length, and is
+    the centre of the one-sided differences), plus one per one-sided column.
     """
     x0 = np.array(x0, dtype=float).reshape(-1)
     u0 = np.array(u0, dtype=float).reshape(-1)
     n, m = x0.size, u0.size
     rel = _per_component(rel_step, n + m, "rel_step", DEFAULT_REL_STEP)
     typical = _per_component(abs_step, n + m, "abs_step", 1.0)
+    lo = _bounds(lower, n + m, "lower", -np.inf)
+    hi = _bounds(upper, n + m, "upper", np.inf)
     z0 = np.concatenate((x0, u0))
+    outside = [j for j in range(n + m) if not (lo[j] <= z0[j] <= hi[j])]
+    if outside:
+        j = outside[0]
+        raise ValueError(f"z0[{j}]={float(z0[j])!r} is outside the allowed range [{float(lo[j])!r},"
+                         f" {float(hi[j])!r}] of the finite differences (lower/upper)")
     steps = rel * np.maximum(np.abs(z0), typical)
+
+    def ok(z) -> bool:
+        if not (np.all(z >= lo) and np.all(z <= hi)):
+            return False
+        return inside is None or bool(inside(z[:n].copy(), z[n:].copy()))
+
+    def ev(z) -> np.ndarray | None:
+        """f at z, or None where z is outside the domain."""
+        if not ok(z):
+            return None
+        try:
+            return np.asarray(f(t, z[:n].copy(), z[n:].copy(), params), dtype=float).reshape(-1)
+        except domain_errors:
+            return None
 
     f0 = np.asarray(f(t, x0.copy(), u0.copy(), params), dtype=float).reshape(-1)
     if f0.size != n:
         raise ValueError(f"f returned {f0.size} derivatives for a state of length {n}")
     jac = np.empty((n, n + m))
+    directions = np.zeros(n + m, dtype=int)
     for j in range(n + m):
         zp = z0.copy()
         zm = z0.copy()
         zp[j] = z0[j] + steps[j]
         zm[j] = z0[j] - steps[j]
-        width = zp[j] - zm[j]  # exactly representable spacing actually used
-        fp = np.asarray(f(t, zp[:n], zp[n:], params), dtype=float).reshape(-1)
-        fm = np.asarray(f(t, zm[:n], zm[n:], params), dtype=float).reshape(-1)
-        jac[:, j] = (fp - fm) / width
+        fp, fm = ev(zp), ev(zm)
+        ok_p, ok_m = fp is not None, fm is not None
+        if ok_p and ok_m:
+            width = zp[j] - zm[j]  # exactly representable spacing actually used
+            jac[:, j] = (fp - fm) / width
+            continue
+        if not (ok_p or ok_m):
+            raise ValueError(f"component {j} of z = [x, u] (value {float(z0[j])!r}) cannot be stepped"
+                             f" by {steps[j]:.3g} in either direction inside the domain of f"
+                             f" (bounds [{float(lo[j])!r}, {float(hi[j])!r}])")
+        sign = 1 if ok_p else -1
+        directions[j] = sign
+        z1 = zp if ok_p else zm
+        z2 = z0.copy()
+        z2[j] = z0[j] + 2.0 * sign * steps[j]
+        d1 = z1[j] - z0[j]  # the spacings actually taken
+        f1 = fp if ok_p else fm
+        f2 = ev(z2)
+        if f2 is not None:
+            d2 = z2[j] - z0[j]
+            # the slope at z0 of the parabola through (0, f0), (d1, f1), (d2, f2)
+            jac[:, j] = (-(d1 + d2) / (d1 * d2) * f0 + d2 / (d1 * (d2 - d1)) * f1
+                         - d1 / (d2 * (d2 - d1)) * f2)
+        else:
+            jac[:, j] = (f1 - f0) / d1
+    if return_directions:
+        return jac[:, :n], jac[:, n:], directions
     return jac[:, :n], jac[:, n:]
+
+
+def _bounds(value: Any, n: int, name: str, default: float) -> np.ndarray:
+    """A length-``n`` bound array from ``None`` (-> ``default``), a scalar or a length-``n`` array."""
+    if value is None:
+        return np.full(n, default)
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,) or np.any(np.isnan(arr)):
+        raise ValueError(f"{name} has shape {np.shape(value)} or a NaN; allowed: a scalar or a 1-D"
+                         f" array of length {n} (the states followed by the inputs), +-inf for no bound")
+    return arr
 
 
 def poles(A) -> np.ndarray:

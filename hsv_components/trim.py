@@ -94,7 +94,11 @@ def trim(model: TruthModel, *, mach: float | None = None, velocity_m_s: float | 
     ------
     TrimError
         If no trim within the input limits and the alpha envelope exists or was found;
-        the message names the limiting quantity.
+        the message names the limiting quantity.  Its attributes say it without parsing:
+        ``bounds``, the unknowns the solver ended on a bound of, as
+        ``(name, "lower" | "upper", value, lower, upper)``; ``model_error``, the last
+        :class:`~hsv_components.errors.OutOfDomainError` met on the way (e.g. thermal
+        choking) or None; ``scaled_residual``.
     OutOfDomainError
         If the flight condition itself is outside the envelope.
     """
@@ -124,7 +128,7 @@ def trim(model: TruthModel, *, mach: float | None = None, velocity_m_s: float | 
         return x, np.array([z[1], z[2]])
 
     evals = [0]
-    failures: list[str] = []
+    failures: list[OutOfDomainError] = []
 
     def residual(z):
         evals[0] += 1
@@ -132,7 +136,7 @@ def trim(model: TruthModel, *, mach: float | None = None, velocity_m_s: float | 
         try:
             xd = model.derivatives(0.0, x, u)
         except OutOfDomainError as exc:
-            failures.append(str(exc))
+            failures.append(exc)
             return np.full(n_unknown, 1e3)
         r = [xd[_S.VELOCITY] / g, xd[_S.ALPHA] * v / g, xd[_S.PITCH_RATE] * scale_q]
         if flex:
@@ -160,18 +164,31 @@ def trim(model: TruthModel, *, mach: float | None = None, velocity_m_s: float | 
         xd = model.derivatives(0.0, x, u)
         loads = model.loads(x, u)
     except HsvError as exc:
-        raise TrimError(f"trim at mach={mach:.6g}, altitude_m={altitude_m:.6g}, gamma_rad={gamma_rad:.6g}"
-                        f" ended in an invalid state: {exc}") from exc
+        err = TrimError(f"trim at mach={mach:.6g}, altitude_m={altitude_m:.6g}, gamma_rad={gamma_rad:.6g}"
+                        f" ended in an invalid state: {exc}")
+        err.bounds = []  # type: ignore[attr-defined]
+        err.model_error = exc  # type: ignore[attr-defined]
+        err.scaled_residual = float("nan")  # type: ignore[attr-defined]
+        raise err from exc
     res = residual(z)
     if not np.all(np.abs(res) < TRIM_TOLERANCE * 1e3):
         names = ["alpha_rad", "elevator_rad", "fuel_air_ratio", "eta1_m", "eta2_m", "eta3_m"]
-        at_bound = [f"{names[i]}={z[i]:.6g} (limit [{lo[i]:.6g}, {hi[i]:.6g}])"
-                    for i in range(len(z)) if min(z[i] - lo[i], hi[i] - z[i]) < 1e-6 * (hi[i] - lo[i])]
+        bounds = [(names[i], "upper" if hi[i] - z[i] <= z[i] - lo[i] else "lower", float(z[i]),
+                   float(lo[i]), float(hi[i]))
+                  for i in range(len(z)) if min(z[i] - lo[i], hi[i] - z[i]) < 1e-6 * (hi[i] - lo[i])]
+        at_bound = [f"{q}={v:.6g} (limit [{a:.6g}, {b:.6g}])" for q, _, v, a, b in bounds]
         why = ("it runs into " + ", ".join(at_bound)) if at_bound else "the solver did not converge"
         extra = f"; last model error: {failures[-1]}" if failures else ""
-        raise TrimError(f"untrimmable: mach={mach:.6g}, altitude_m={altitude_m:.6g},"
+        err = TrimError(f"untrimmable: mach={mach:.6g}, altitude_m={altitude_m:.6g},"
                         f" gamma_rad={gamma_rad:.6g}: {why} (scaled residual {np.max(np.abs(res)):.3g})"
                         f"{extra}")
+        # machine-readable details (hsv_components.envelope.binding_limit): the unknowns the
+        # solver ended on a bound of, (name, "lower" | "upper", value, lower, upper), and the
+        # last model error met on the way (e.g. ThermalChokingError), or None
+        err.bounds = bounds  # type: ignore[attr-defined]
+        err.model_error = failures[-1] if failures else None  # type: ignore[attr-defined]
+        err.scaled_residual = float(np.max(np.abs(res)))  # type: ignore[attr-defined]
+        raise err
     eta = (float(z[3]), float(z[4]), float(z[5])) if flex else (0.0, 0.0, 0.0)
     return TrimResult(mach=mach, altitude_m=altitude_m, gamma_rad=gamma_rad, velocity_m_s=v,
                       alpha_rad=float(z[0]), elevator_rad=float(z[1]), fuel_air_ratio=float(z[2]),

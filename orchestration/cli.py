@@ -240,7 +240,9 @@ def cmd_build_fmus(args) -> int:
 
 def cmd_run(args) -> int:
     from pathlib import Path
-    from orchestration.run import run_scenario
+    from orchestration.run import check_initial_conditions, run_scenario
+    from orchestration.scenario import load_scenario
+    check_initial_conditions(load_scenario(args.scenario)[0], args.scenario)  # before any FMU is built
     res = run_scenario(args.scenario, Path(args.output), fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,
                        progress=not args.quiet)
     st = res.statistics
@@ -329,7 +331,9 @@ def cmd_compare(args) -> int:
 
 def cmd_reference(args) -> int:
     from pathlib import Path
-    from orchestration.run import run_reference
+    from orchestration.run import check_initial_conditions, run_reference
+    from orchestration.scenario import load_scenario
+    check_initial_conditions(load_scenario(args.scenario)[0], args.scenario)
     res = run_reference(args.scenario, Path(args.output), method=args.method)
     ref_meta = res.metadata["reference"]
     print(f"{'completed' if res.completed else 'STOPPED'}: {res.stop_reason}")

@@ -211,10 +211,7 @@ def initial_condition_problems(sc: Scenario) -> list[str]:
     (:func:`hsv_components.envelope.explain_untrimmable`).  Parameters of a wrong type are left
     to the check against the FMU."""
     from hsv_components.envelope import explain_untrimmable
-    from hsv_components.errors import OutOfDomainError, TrimError
     from hsv_components.params import DISPERSION_MULTIPLIERS
-    from hsv_components.trim import trim
-    from hsv_components.truth_model import TruthModel
     probs = []
     for name, comp in sc.components.items():
         if comp.fmu != "plant":
@@ -238,14 +235,11 @@ def initial_condition_problems(sc: Scenario) -> list[str]:
         except ValueError as exc:  # what the plant FMU would refuse at initialization
             probs.append(f"components.{name}.parameters: {exc}")
             continue
-        try:
-            trim(TruthModel(params), mach=mach, altitude_m=h, gamma_rad=gamma)
+        msg = explain_untrimmable(mach, h, gamma, params=params)  # None: it trims
+        if msg is None:
             continue
-        except (TrimError, OutOfDomainError):
-            pass
         given = ", ".join(f"{k}={v!r}" for k, v in comp.parameters.items()
                           if k.startswith(("init_mach", "init_altitude", "init_flight_path_angle")))
-        msg = explain_untrimmable(mach, h, gamma, params=params)
         probs.append(f"components.{name}.parameters ({given or 'the default start'}; init_mode = 0 starts"
                      f" the plant on the trim): {msg}")
     return probs
@@ -260,10 +254,12 @@ def check_initial_conditions(sc: Scenario, source: str) -> None:
 
 def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = None,
                  progress: bool = True) -> RunResult:
-    """Run a scenario file end to end; see the module docstring.  The scenario is validated
-    first, its plants' initial conditions included (:func:`check_initial_conditions`)."""
+    """Run a scenario file end to end; see the module docstring.
+
+    A plant start without a trim stops the run at initialization (``RunStopped``, recorded in
+    the metadata; a campaign counts such a case as failed).  ``hsv-cosim run`` checks it before
+    (:func:`check_initial_conditions`) and refuses the scenario with the reason."""
     sc, digest = load_scenario(path)
-    check_initial_conditions(sc, str(path))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_wall = time.perf_counter()
@@ -483,7 +479,6 @@ def run_reference(path: str | Path, out_dir: str | Path, method: str = "DOP853")
     output selection the reference has no counterpart for are listed in the metadata."""
     from hsv_components.reference import simulate
     sc, digest = load_scenario(path)
-    check_initial_conditions(sc, str(path))
     case, controller, names = reference_setup(sc, str(path))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

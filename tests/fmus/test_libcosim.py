@@ -54,14 +54,15 @@ ECOS_ATOL = 5e-7 + 1e-12
 
 
 def _scenario_text(exchange: str, trim_offset: bool = False) -> str:
-    """trim_hold with a 5 s stop, the thesis's law without the trim offset (with it the trim
+    """trim_hold with a 5 s stop, the thesis's law (limit_aware = false) without the trim offset
+    (with it, or with the limit-aware law, the trim
     holds exactly and the exchange schemes could not be told apart; libcosim does not apply an
     SSP start value to an *input* such as mach_ref, so a command cannot move the loop instead),
     the fixed-step master and an output every step."""
     text = SCENARIO.read_text()
-    assert "trim_offset = true" in text
-    if not trim_offset:
-        text = text.replace("trim_offset = true", "trim_offset = false")
+    assert "variant = 0\n" in text
+    text = text.replace("variant = 0\n", f"variant = 0\nlimit_aware = false\n"
+                                          f"trim_offset = {'true' if trim_offset else 'false'}\n")
     text = re.sub(r"(?m)^stop_time_s = 60\.0$", f"stop_time_s = {STOP_S}", text)
     head, rest = text.split("[master]", 1)
     rest = rest[rest.index("[outputs]"):]

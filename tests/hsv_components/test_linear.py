@@ -82,6 +82,54 @@ def test_jacobian_bad_arguments():
         jacobians(_f, np.zeros(3), np.zeros(2), {"k": 1.0}, rel_step=-1e-6)
 
 
+class _Outside(ValueError):
+    """The test function's "outside the domain" error."""
+
+
+def _f_bounded(t, x, u, params):
+    """_f, defined only for x[0] <= 0.5 and u[1] >= -0.2 (raises _Outside beyond)."""
+    if x[0] > 0.5 or u[1] < -0.2:
+        raise _Outside(f"x0={x[0]!r}, u1={u[1]!r}")
+    return _f(t, x, u, params)
+
+
+def test_jacobian_one_sided_on_the_bounds():
+    """On the edge of a box a central step would leave, the difference is one-sided (second
+    order, pointing inward) and matches the analytic Jacobian nearly as well as the central one."""
+    params = {"k": 0.7}
+    x = np.array([0.5, -0.3, 0.8])
+    u = np.array([0.4, -0.2])
+    lower = [-np.inf, -np.inf, -np.inf, -np.inf, -0.2]
+    upper = [0.5, np.inf, np.inf, np.inf, np.inf]
+    with pytest.raises(_Outside):
+        jacobians(_f_bounded, x, u, params)
+    a, b, d = jacobians(_f_bounded, x, u, params, lower=lower, upper=upper, return_directions=True)
+    a_ref, b_ref = _jac_analytic(0.0, x, u, params)
+    np.testing.assert_allclose(a, a_ref, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(b, b_ref, rtol=1e-8, atol=1e-9)
+    assert d.tolist() == [-1, 0, 0, 0, 1]
+    # the same from the domain errors alone, and from an inside() predicate
+    a2, b2 = jacobians(_f_bounded, x, u, params, domain_errors=(_Outside,))
+    np.testing.assert_array_equal(a2, a)
+    np.testing.assert_array_equal(b2, b)
+    a3, b3 = jacobians(_f_bounded, x, u, params, inside=lambda xx, uu: xx[0] <= 0.5 and uu[1] >= -0.2)
+    np.testing.assert_array_equal(a3, a)
+    # a box as wide as the step: the first-order two-point difference, still close
+    h = DEFAULT_REL_STEP * max(0.5, 1.0)  # the step of x[0]: relative step x its typical size 1
+    a4, _ = jacobians(_f_bounded, x, u, params, lower=[0.5 - 1.5 * h, *lower[1:]], upper=upper)
+    np.testing.assert_allclose(a4[:, 0], a_ref[:, 0], rtol=1e-4, atol=1e-5)
+
+
+def test_jacobian_one_sided_errors():
+    x, u = np.array([0.5, -0.3, 0.8]), np.array([0.4, 0.1])
+    with pytest.raises(ValueError, match=r"z0\[0\]=0.5 is outside the allowed range"):
+        jacobians(_f, x, u, {"k": 1.0}, upper=[0.4, np.inf, np.inf, np.inf, np.inf])
+    with pytest.raises(ValueError, match="component 0 .* cannot be stepped"):
+        jacobians(_f, x, u, {"k": 1.0}, lower=[0.5] + [-np.inf] * 4, upper=[0.5] + [np.inf] * 4)
+    with pytest.raises(ValueError, match="upper has shape"):
+        jacobians(_f, x, u, {"k": 1.0}, upper=[1.0, 2.0])
+
+
 # --------------------------------------------------------------------------- poles
 def test_poles_sorted_by_real_part_descending():
     a = np.diag([-3.0, 2.0, -0.5])

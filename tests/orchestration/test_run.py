@@ -46,13 +46,14 @@ def test_trim_hold_through_three_fmus(tmp_path, fmu_dir):
 
 
 def test_trim_hold_starts_without_a_transient_with_the_trim_offset(tmp_path, fmu_dir):
-    """The initial links give the actuators and the controller the plant's trim inputs; with
-    ``trim_offset`` the first commands are the trim inputs and the trim holds (to the unstable
-    short period's growth of round-off); without it the CDM's model error moves phi by ~0.15."""
+    """The thesis's law (limit_aware = false): the initial links give the actuators and the
+    controller the plant's trim inputs; with ``trim_offset`` the first commands are the trim
+    inputs and the trim holds (to the unstable short period's growth of round-off); without it
+    the CDM's model error moves phi by ~0.15."""
     moved = {}
     for on in ("true", "false"):
         sc = _scenario(tmp_path, {"stop_time_s = 60.0": "stop_time_s = 5.0",
-                                  "trim_offset = true": f"trim_offset = {on}"})
+                                  "variant = 0\n": f"variant = 0\nlimit_aware = false\ntrim_offset = {on}\n"})
         res = run_scenario(sc, tmp_path / f"out_{on}", fmu_dir=fmu_dir, progress=False)
         assert res.completed, res.stop_reason
         d, _ = load_results(tmp_path / f"out_{on}")
@@ -70,7 +71,7 @@ def test_a_failing_run_keeps_its_results_and_says_why(tmp_path, fmu_dir):
     """Table 4.3 gains with a small Mach step lose the vehicle (the controller tests find them
     linearly unstable): the run stops with the FMU's reason, the rows up to then are kept."""
     sc = _scenario(tmp_path, {"stop_time_s = 60.0": "stop_time_s = 40.0",
-                              "variant = 0": "variant = 0\nk2_1_s = 7.0",
+                              "variant = 0": "variant = 0\nlimit_aware = false\nk2_1_s = 7.0",
                               "value = 8.89": "value = 8.9"})
     res = run_scenario(sc, tmp_path / "out", fmu_dir=fmu_dir, progress=False)
     assert not res.completed
@@ -90,10 +91,26 @@ def test_a_failed_initialization_is_recorded_as_such(tmp_path, fmu_dir):
     """A controller that cannot initialize (a trim input outside the actuator travel) stops the
     run before its first step; the metadata says so, with the FMU's reason."""
     from orchestration.master import RunStopped
-    sc = _scenario(tmp_path, {"trim_offset = true": "trim_offset = true\ntrim_fuel_air_ratio = 1.5"})
+    sc = _scenario(tmp_path, {"variant = 0\n": "variant = 0\nlimit_aware = false\ntrim_offset = true\n"
+                                                "trim_fuel_air_ratio = 1.5\n"})
     with pytest.raises(RunStopped, match="controller: initialization failed"):
         run_scenario(sc, tmp_path / "out", fmu_dir=fmu_dir, progress=False)
     meta = json.loads((tmp_path / "out" / "metadata.json").read_text())
     assert meta["completed"] is False
     assert meta["stop_reason"].startswith("initialization failed: controller: initialization failed")
     assert "trim_fuel_air_ratio=1.5" in meta["stop_reason"]
+
+
+def test_the_limit_aware_trim_hold_is_on_its_manifold(tmp_path, fmu_dir):
+    """The shipped trim_hold (the limit-aware law, the default): the observer started on the
+    trim makes the law's references the truth model's trim, so alpha - alpha_r and Q - Q_r are
+    zero to round-off and the commands are the trim inputs (issue 10: <= 0.02 deg, deg/s)."""
+    sc = _scenario(tmp_path, {"stop_time_s = 60.0": "stop_time_s = 10.0"})
+    res = run_scenario(sc, tmp_path / "out", fmu_dir=fmu_dir, progress=False)
+    assert res.completed, res.stop_reason
+    d, meta = load_results(tmp_path / "out")
+    deg = np.pi / 180.0
+    assert np.max(np.abs(d["plant.alpha_rad"] - d["controller.alpha_ref_rad"])) < 1e-9 * deg
+    assert np.max(np.abs(d["plant.pitch_rate_rad_s"] - d["controller.q_ref_rad_s"])) < 1e-9 * deg
+    assert np.max(np.abs(d["actuator.fuel_air_ratio"] - d["actuator.fuel_air_ratio"][0])) < 1e-9
+    assert meta["limits"]["controller"]["active"] == {}
