@@ -179,11 +179,22 @@ class HsvImcController(HsvSlave):
     )
     STATE_ATTRIBUTES = ("_warm", "_offset")
 
+    @property
+    def _warm(self) -> dict:
+        """The law's state (warm start; observer and filter of the limit-aware law), read only
+        when the FMU state is saved: not copied at every step."""
+        return self._ctrl.get_state() if self._ctrl is not None else self._restored_warm
+
+    @_warm.setter
+    def _warm(self, state: dict) -> None:
+        self._restored_warm = state
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._ctrl = None
         self._built_with: tuple = ()
-        self._warm: dict = {}
+        #: a state restored by setFMUstate, until the law takes it (on_state_restored)
+        self._restored_warm: dict = {}
         #: the captured trim offset (d_elevator_rad, d_fuel_air_ratio, iterations, residual), None: off
         self._offset: tuple | None = None
 
@@ -266,7 +277,6 @@ class HsvImcController(HsvSlave):
         self.elevator_cmd_beyond_limit = abs(out.elevator_cmd_rad) > 15.0 * DEG
         self.fuel_air_ratio_cmd_beyond_limit = not (0.1 <= out.fuel_air_ratio_unconstrained <= 1.1)
         self.singular = bool(out.flags & _SINGULAR)
-        self._warm = c.get_state()
 
     def initialize(self) -> None:
         self._offset = None
@@ -296,4 +306,4 @@ class HsvImcController(HsvSlave):
         # at every communication step
         if self._ctrl is None or self._built_with != self._settings():
             self._build()
-        self._ctrl.set_state(self._warm)
+        self._ctrl.set_state(self._restored_warm)

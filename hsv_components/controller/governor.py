@@ -203,21 +203,26 @@ class CommandGovernor:
         return (state[0] == mach_c and state[2] == gamma_c and state[1] == 0.0
                 and state[3] == 0.0)
 
-    def advance(self, state, mach_c: float, gamma_c: float, h_s: float) -> list[float]:
-        """The state after ``h_s`` with the limited commands held (Heun substeps)."""
+    def advance(self, state, mach_c: float, gamma_c: float, h_s: float
+                ) -> tuple[list[float], int]:
+        """``(state after h_s, rate flags at its end)`` with the limited commands held (Heun
+        substeps of at most ``substep_s``)."""
         s = list(state)
         if not h_s > 0.0 or self.at_rest(s, mach_c, gamma_c):
-            return s
+            return s, 0
         n = max(1, int(math.ceil(h_s / self.settings.substep_s - 1e-9)))
         dt = h_s / n
+        deriv = self.derivatives
         for _ in range(n):
-            k1, _ = self.derivatives(s, mach_c, gamma_c)
-            p = [s[i] + dt * k1[i] for i in range(4)]
-            k2, _ = self.derivatives(p, mach_c, gamma_c)
-            s = [s[i] + 0.5 * dt * (k1[i] + k2[i]) for i in range(4)]
+            k1, _ = deriv(s, mach_c, gamma_c)
+            p = [s[0] + dt * k1[0], s[1] + dt * k1[1], s[2] + dt * k1[2], s[3] + dt * k1[3]]
+            k2, _ = deriv(p, mach_c, gamma_c)
+            h2 = 0.5 * dt
+            s = [s[0] + h2 * (k1[0] + k2[0]), s[1] + h2 * (k1[1] + k2[1]),
+                 s[2] + h2 * (k1[2] + k2[2]), s[3] + h2 * (k1[3] + k2[3])]
         # land exactly on a reached target (no endless creep of the last ulp)
         if abs(s[0] - mach_c) < 1e-12 and abs(s[1]) < 1e-12:
             s[0], s[1] = mach_c, 0.0
         if abs(s[2] - gamma_c) < 1e-14 and abs(s[3]) < 1e-14:
             s[2], s[3] = gamma_c, 0.0
-        return s
+        return s, deriv(s, mach_c, gamma_c)[1]

@@ -666,6 +666,7 @@ class ImcController:
         )
         self._eta_coeffs = (tuple(c.ct_eta), tuple(c.cd_eta), tuple(c.cl_eta), tuple(c.cm_eta))
         self._fit_consts = (f.s1, f.s3, f.p4, f.p5, f.p6, f.p7, tuple(f.eta_m))
+        self._t1_coeffs = self._consts[14:18]
         cap = self.moment_cap_deg
         self._cap_rad = None if cap is None else cap * DEG
 
@@ -740,7 +741,7 @@ class ImcController:
         qbar = 0.5 * rho * v * v
         k = qbar * s_m / vs  # qbar S / (m v_s) [1/s]
         kq = qbar * s_i  # qbar S / I_yy
-        p.mach, p.gamma, p.alpha, p.k = mach, gamma, alpha, k
+        p.mach, p.gamma, p.alpha, p.k, p.v = mach, gamma, alpha, k, v
         p.sg, p.cg = math.sin(gamma), math.cos(gamma)
         p.c2, p.c3, p.c4 = k * cd_de, k * cd_de2, grav / vs
         p.c6 = k * cl_de / mach
@@ -971,8 +972,10 @@ class ImcController:
             elif not guard:
                 # without saturation awareness phi leaves the range only through a protection
                 phi = phi_u
+        ctp, ctap, cta2p, cta3p = self._t1_coeffs
+        t1r = ctp + ar * (ctap + ar * (cta2p + ar * cta3p))
         dz = (p.q0 + ar * (p.q1 + ar * (p.q2 + ar * p.q3))
-              + p.kzt * self._t1(ar) * phi + p.d_q) * p.inv  # 4.79 (+ mismatch)
+              + p.kzt * t1r * phi + p.d_q) * p.inv  # 4.79 (+ mismatch)
         return dz - d, ar, phi, phi_u, fl
 
     def _t1(self, a: float) -> float:
@@ -1172,7 +1175,7 @@ class _Point:
     """Per-call scratch of the law: the CDM coefficients at the measured state and the
     constants of step 1 (attributes set by :meth:`ImcController.prepare` and its steps)."""
 
-    __slots__ = ("mach", "gamma", "alpha", "k", "sg", "cg", "c2", "c3", "c4", "c6", "c7", "kzt",
+    __slots__ = ("mach", "gamma", "alpha", "k", "v", "sg", "cg", "c2", "c3", "c4", "c6", "c7", "kzt",
                  "c10", "inv", "eta", "ct0e", "cd0e", "cl0e", "q0", "q1", "q2", "q3", "t0a",
                  "t1a", "d0a", "l0a", "c8a", "c9a", "flags", "lo", "hi", "cap_lo", "cap_hi",
                  "engine_hi", "base1", "base2", "mc6", "d_q", "ks1", "kp4", "kp5", "kp6",
@@ -1208,11 +1211,20 @@ def _f_g(x, c, p, z2, phi):
     return f, fp
 
 
+#: a Newton step this small [rad] ends the solve (see :func:`_newton`)
+_NEWTON_STEP_TOL = 1e-8
+
+
 def _newton(fun, x0, args, lo, hi, maxit=40):
     """Newton on ``fun(x, *args) -> (f, f')`` from ``x0``; bracketing fallback over [lo, hi].
 
     Returns (x, flags, f'(x)).  The root is clamped to [lo, hi] (flagged); no real root in
     [lo, hi] gives the least-|f| end (flagged).  Never NaN.
+
+    Stop: a Newton step below ``_NEWTON_STEP_TOL`` [rad] is taken and accepted without another
+    evaluation: the error after it is about ``|f''/(2 f')| st^2``, below 1e-16 rad for these
+    smooth driver functions (|f''/f'| of order 1 per rad).  Along a trajectory the warm start is
+    that close after one step, so a solve costs one evaluation.
     """
     x = x0 if lo - 0.2 <= x0 <= hi + 0.2 else 0.5 * (lo + hi)
     fp = 0.0
@@ -1226,7 +1238,7 @@ def _newton(fun, x0, args, lo, hi, maxit=40):
         elif st < -0.1:
             st = -0.1
         x -= st
-        if -1e-11 < st < 1e-11:
+        if -_NEWTON_STEP_TOL < st < _NEWTON_STEP_TOL:
             if x < lo:
                 return lo, _CLAMP, fun(lo, *args)[1]
             if x > hi:

@@ -240,9 +240,6 @@ class LimitAwareImc:
             raise ValueError("LimitAwareImc: measurements not allowed: " + ", ".join(bad)
                              + " (every input must be finite)")
 
-    def _velocity(self, meas: Measurement) -> float:
-        return meas.mach * self.law._atm(meas.altitude_m)[3]
-
     def _engine_phi_max(self, meas: Measurement) -> float:
         """The engine limit at the measured state, held inside the fit's domain (a measurement
         a little outside the envelope is the plant's concern: it stops there)."""
@@ -257,42 +254,40 @@ class LimitAwareImc:
         h = min(max(meas.altitude_m, h_lo), h_hi)
         return el.phi_max(m, a, h, meas.eta_m)
 
-    def _targets(self, meas: Measurement, mach_ref: float, gamma_ref: float):
-        if not self.settings.use_governor:
-            return mach_ref, gamma_ref, 0, NO_CEILING_ALTITUDE_M
-        mc, gc, flags, ceiling = self.governor.targets(mach_ref, gamma_ref, meas.mach,
-                                                       meas.altitude_m, self._velocity(meas))
-        return mc, gc, flags, min(ceiling, NO_CEILING_ALTITUDE_M)
-
-    def _evaluate(self, meas: Measurement, mach_ref: float, gamma_ref: float, p=None,
-                  f=None) -> tuple[LimitAwareOutput, tuple, list[float]]:
-        """The law at the current internal state: (output, rates f, governor derivative)."""
+    def _targets(self, meas: Measurement, mach_ref: float, gamma_ref: float, velocity_m_s: float):
+        """The governor's limited commands ``(M_c, gamma_c, flags, ceiling_m)``."""
         if not (math.isfinite(mach_ref) and math.isfinite(gamma_ref)):
             raise ValueError(f"LimitAwareImc: commands not allowed: mach_ref={mach_ref!r}, "
                              f"gamma_ref={gamma_ref!r} (must be finite)")
+        if not self.settings.use_governor:
+            return mach_ref, gamma_ref, 0, NO_CEILING_ALTITUDE_M
+        mc, gc, flags, ceiling = self.governor.targets(mach_ref, gamma_ref, meas.mach,
+                                                       meas.altitude_m, velocity_m_s)
+        return mc, gc, flags, min(ceiling, NO_CEILING_ALTITUDE_M)
+
+    def _prepare(self, meas: Measurement):
+        """The design model at the measurement: (point, rates f)."""
         law = self.law
-        if p is None:
-            p = law.prepare(meas.mach, meas.gamma_rad, meas.alpha_rad, meas.altitude_m, meas.eta_m)
-            f = law.rates(p, meas.elevator_rad, meas.fuel_air_ratio)
+        p = law.prepare(meas.mach, meas.gamma_rad, meas.alpha_rad, meas.altitude_m, meas.eta_m)
+        return p, law.rates(p, meas.elevator_rad, meas.fuel_air_ratio)
+
+    def _evaluate(self, meas: Measurement, p, targets, rate_flags: int) -> LimitAwareOutput:
+        """The law at the current internal state, with the limited commands ``targets``."""
         y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
         d = self.observer.estimate(self._xi, y) if self.settings.use_observer else (0.0, 0.0, 0.0)
-        mc, gc, gflags, ceiling = self._targets(meas, mach_ref, gamma_ref)
+        mc, gc, gflags, ceiling = targets
         if self.settings.use_governor:
-            g = self._gov
-            m_s, m_s_dot, g_s, g_s_dot = g
-            gdot, rflags = self.governor.derivatives(g, mc, gc)
-            gflags |= rflags
+            m_s, m_s_dot, g_s, g_s_dot = self._gov
         else:
             m_s, m_s_dot, g_s, g_s_dot = mc, 0.0, gc, 0.0
-            gdot = [0.0, 0.0, 0.0, 0.0]
         phi_upper = None
         if self.engine_limit is not None:
             phi_upper = self._engine_phi_max(meas)
         # the filter's rates are fed forward: the law imposes M_dot = M_s_dot - K1 (M - M_s) and
         # gamma_dot = gamma_s_dot - K2 (gamma - gamma_s), i.e. the mismatch estimate minus them
-        out = law.evaluate_at(p, meas.q_rad_s, m_s, g_s, meas.fuel_air_ratio, d[0] - m_s_dot,
-                              d[1], d[2], phi_upper, gamma_rate_ff=g_s_dot)
-        flags = gflags
+        out = self.law.evaluate_at(p, meas.q_rad_s, m_s, g_s, meas.fuel_air_ratio, d[0] - m_s_dot,
+                                   d[1], d[2], phi_upper, gamma_rate_ff=g_s_dot)
+        flags = gflags | rate_flags
         lf = out.flags
         if lf & _F_HIGH and m_s - meas.mach > 0.01:
             flags |= _THRUST
@@ -304,8 +299,12 @@ class LimitAwareImc:
             flags |= _ALIM
         if lf & _F_DE:
             flags |= _ELIM
-        res = LimitAwareOutput(out, m_s, g_s, mc, gc, d, out.phi_upper_bound, ceiling, flags)
-        return res, f, gdot
+        return LimitAwareOutput(out, m_s, g_s, mc, gc, d, out.phi_upper_bound, ceiling, flags)
+
+    def _governor_rates(self, targets) -> tuple[list[float], int]:
+        if not self.settings.use_governor:
+            return [0.0, 0.0, 0.0, 0.0], 0
+        return self.governor.derivatives(self._gov, targets[0], targets[1])
 
     def output(self, meas: Measurement, mach_ref: float, gamma_ref: float) -> LimitAwareOutput:
         """The commands at the current internal state and measurements (no state change but
@@ -314,14 +313,19 @@ class LimitAwareImc:
             self.initialize(meas)
         else:
             self._check(meas)
-        return self._evaluate(meas, mach_ref, gamma_ref)[0]
+        p, _ = self._prepare(meas)
+        targets = self._targets(meas, mach_ref, gamma_ref, p.v)
+        return self._evaluate(meas, p, targets, self._governor_rates(targets)[1])
 
     def rhs(self, meas: Measurement, mach_ref: float, gamma_ref: float
             ) -> tuple[LimitAwareOutput, list[float]]:
         """The output and the derivative of :meth:`state_vector` (continuous form, for the
         monolithic reference)."""
         self._check(meas)
-        out, f, gdot = self._evaluate(meas, mach_ref, gamma_ref)
+        p, f = self._prepare(meas)
+        targets = self._targets(meas, mach_ref, gamma_ref, p.v)
+        gdot, rflags = self._governor_rates(targets)
+        out = self._evaluate(meas, p, targets, rflags)
         if self.settings.use_observer:
             y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
             xid = list(self.observer.derivatives(self._xi, y, f))
@@ -335,21 +339,21 @@ class LimitAwareImc:
         (the observer with the measurements interpolated from the last call's; the filter with
         the limited commands at ``meas`` held), then the output there."""
         if not self._initialized:
-            self.initialize(meas)
-            return self._evaluate(meas, mach_ref, gamma_ref)[0]
+            return self.output(meas, mach_ref, gamma_ref)
         self._check(meas)
-        law = self.law
-        p = law.prepare(meas.mach, meas.gamma_rad, meas.alpha_rad, meas.altitude_m, meas.eta_m)
-        f = law.rates(p, meas.elevator_rad, meas.fuel_air_ratio)
+        p, f = self._prepare(meas)
+        targets = self._targets(meas, mach_ref, gamma_ref, p.v)
         y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
+        rflags = 0
         if h_s > 0.0:
             if self.settings.use_observer:
                 self._xi = self.observer.advance(self._xi, self._y0, self._f0, y, f, h_s)
             if self.settings.use_governor:
-                mc, gc, _, _ = self._targets(meas, mach_ref, gamma_ref)
-                self._gov = self.governor.advance(self._gov, mc, gc, h_s)
+                self._gov, rflags = self.governor.advance(self._gov, targets[0], targets[1], h_s)
+        elif self.settings.use_governor:
+            rflags = self._governor_rates(targets)[1]
         self._y0, self._f0 = y, f
-        return self._evaluate(meas, mach_ref, gamma_ref, p, f)[0]
+        return self._evaluate(meas, p, targets, rflags)
 
 
 # ----------------------------------------------------------------------------------------

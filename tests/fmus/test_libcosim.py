@@ -172,7 +172,7 @@ def test_export_layout_schema_and_parameter_sets(ssp_path, truth_trim):
     assert float(fixed.get("baseStepSize")) == STEP_S
     de = root.find("ssd:DefaultExperiment", _NS)
     assert (float(de.get("startTime")), float(de.get("stopTime"))) == (0.0, STOP_S)
-    assert len(root.findall("ssd:System/ssd:Connections/ssd:Connection", _NS)) == 13
+    assert len(root.findall("ssd:System/ssd:Connections/ssd:Connection", _NS)) == 14
     # parameters in SI, the t=0 event as a start value, the initial links from the Python trim
     assert _parameter_set(root, "plant") == {"init_mode": "0", "init_mach": "8.89",
                                              "init_altitude_m": repr(104007.0 * 0.3048)}

@@ -56,7 +56,9 @@ kind = "band"
 name = "alpha_track"
 variable = "plant.alpha_rad"
 reference = "controller.alpha_ref_rad"
-tolerance = 0.5
+# tight enough that some of the 4 cases fail (peak |alpha - alpha_r| 0.23-0.38 deg in the first
+# seconds of the limit-aware law's Mach step): the bookkeeping of both outcomes is tested
+tolerance = 0.35
 unit = "deg"
 from_time_s = 1.0
 

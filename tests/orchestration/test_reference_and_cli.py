@@ -66,9 +66,15 @@ def test_reference_setup_follows_the_controller_settings(tmp_path):
     sc, _ = load_scenario(sc_path)
     case, controller, names = reference_setup(sc, str(sc_path))
     assert names == {"plant": "plant", "actuator": "actuator", "controller": "controller"}
-    assert case.variant == "thesis" and controller.variant == "thesis"
-    assert case.gains == (1.0, 2.5, 1.0, 4.0)
-    assert controller.moment_cap_deg is None
+    # the limit-aware law (the default) around the thesis's law with these settings
+    assert case.limit_aware and case.variant == "thesis" and controller.law.variant == "thesis"
+    assert case.gains == (1.0, 2.5, 1.0, 4.0) and controller.law.gains == (1.0, 2.5, 1.0, 4.0)
+    assert controller.law.moment_cap_deg is None
+    sc_path = _scenario(tmp_path, {"variant = 0": "variant = 0\nlimit_aware = false\nobserver = false\n"
+                                                  "gamma_rate_limit_deg_s = 0.2"}, "s2.toml")
+    sc, _ = load_scenario(sc_path)
+    case, controller, _ = reference_setup(sc, str(sc_path))
+    assert not case.limit_aware and controller.variant == "exact"
     assert case.mach0 == 8.89 and case.altitude0_m == pytest.approx(104007.0 * 0.3048)
     assert case.stop_time_s == 60.0 and case.output_interval_s == 0.1
 

@@ -157,10 +157,12 @@ def test_checks_against_the_fmus_report_every_mismatch(tmp_path):
                      "elevator_cmd_rad": ("input", "Real"), "fuel_air_ratio_cmd": ("input", "Real")},
         "controller": {n: ("input", "Real") for n in ("mach", "flight_path_angle_rad", "alpha_rad",
                                                        "pitch_rate_rad_s", "altitude_m", "eta1_m", "eta2_m",
-                                                       "eta3_m", "fuel_air_ratio", "mach_ref")}
+                                                       "eta3_m", "elevator_rad", "fuel_air_ratio", "mach_ref")}
         | {"elevator_cmd_rad": ("output", "Real"), "fuel_air_ratio_cmd": ("output", "Real"),
            "alpha_ref_rad": ("output", "Real"), "q_ref_rad_s": ("output", "Real"), "flags": ("output", "Integer"),
-           "variant": ("parameter", "Integer")},
+           "limit_flags": ("output", "Integer"), "variant": ("parameter", "Integer")}
+        | {n: ("output", "Real") for n in ("mach_ref_shaped", "gamma_ref_shaped_rad", "d_mach_1_s",
+                                            "d_gamma_rad_s", "d_q_rad_s2", "phi_upper_bound")},
     }
     with pytest.raises(ScenarioError) as info:
         check_against_fmus(sc, variables, "s.toml")
