@@ -159,6 +159,8 @@ class HsvImcController(HsvSlave):
                 " vehicle can still hold its Mach at full throttle) and above the floor", start=True),
         _fixed("altitude_gain_1_s", "gain of the altitude protection (levels off with 1/gain) [1/s]",
                _G.altitude_gain_1_s, min=1e-9),
+        _fixed("altitude_hold_gain_1_s", "gain of the altitude track (drift-free flight-path command;"
+               " 0: off) [1/s]", _G.altitude_hold_gain_1_s, min=0.0),
         _fixed("altitude_decel_m_s2", "vertical deceleration the altitude protection plans with [m/s2]",
                _G.altitude_decel_m_s2, min=1e-9),
         _fixed("ceiling_phi_margin", "thrust reserve of the ceiling: the level trim there needs 1.1 minus"

@@ -263,7 +263,7 @@ def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParamet
     grid = np.linspace(0.0, case.stop_time_s, n_out + 1)
     ts, zs = [], []
     atol = case.atol_scale * np.array([100.0, 1e-2, 1e-2, 100.0, 1e-2] + [1e-2, 1.0] * 3 + [1e-2, 1e-2]
-                                      + [1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2][:loop.n_controller])
+                                      + [1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 100.0][:loop.n_controller])
     events = loop.envelope_events()
     stop_reason, completed = "stop time reached", True
     for a, b in zip(bounds[:-1], bounds[1:]):

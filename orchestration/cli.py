@@ -209,6 +209,33 @@ def cmd_cdm_validate(args) -> int:
     return cdm_fit.validate_main(["--json"] if args.json else [])
 
 
+def cmd_model_mismatch(args) -> int:
+    """The design model against the truth model along the thesis scenario (both laws)."""
+    import json
+    from hsv_components import reference as ref
+    from hsv_components.model_mismatch import trajectory_mismatch
+    out = {}
+    for name, limit_aware in (("limit_aware", True), ("thesis_law", False)):
+        case = ref.thesis_mach_tracking("exact", output_interval_s=args.interval_s)
+        case = ref.ReferenceCase(**{**case.__dict__, "limit_aware": limit_aware})
+        res = ref.simulate(case)
+        out[name] = {"stop_reason": res.stop_reason, **trajectory_mismatch(res).to_dict()}
+    if args.json:
+        print(json.dumps(out, indent=2, allow_nan=False))
+        return 0
+    print("truth model - design model along thesis_mach_tracking (reference, exact variant), per sample")
+    for name, rep in out.items():
+        for part, title in (("truth_minus_cdm", "truth - CDM"),
+                            ("truth_minus_cdm_plus_estimate", "truth - (CDM + observer estimate)")):
+            if rep[part] is None:
+                continue
+            print(f"  {name:11s} {title}:")
+            for ch, st in rep[part].items():
+                print(f"    {ch:16s} rms {st['rms']:10.3g}  p95 {st['p95_abs']:10.3g}  max {st['max_abs']:10.3g}"
+                      f"  mean {st['mean']:+10.3g}  [{rep['units'][ch]}]")
+    return 0
+
+
 def cmd_report(args) -> int:
     from pathlib import Path
     from orchestration.report import run_report
@@ -411,6 +438,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("cdm-validate", help="thesis Table 2.4: CDM vs truth model at 99 trims")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_cdm_validate)
+    p = sub.add_parser("model-mismatch", help="the design model's M_dot, gamma_dot, Q_dot against the truth model"
+                       " along the thesis scenario, and what is left after the observer's estimate")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--interval-s", type=float, default=1.0, help="sample interval of the comparison [s] (default 1)")
+    p.set_defaults(func=cmd_model_mismatch)
     p = sub.add_parser("run", help="co-simulate a scenario file with the FMUs (results, metadata)")
     p.add_argument("scenario")
     p.add_argument("-o", "--output", default="results/run")

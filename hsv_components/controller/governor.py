@@ -39,6 +39,16 @@ at the Table 4.2 condition), Mach 0.01 1/s and 0.002 1/s^2 (above what the vehic
 full throttle, about 0.003 1/s, so a Mach step still meets the throttle limit, where the law
 gives the flight-path angle priority; see :mod:`hsv_components.controller.limit_aware`).
 
+4. **a drift-free altitude track** (beyond the thesis's flight-path command): the governor
+   integrates the altitude the shaped command flies, ``h_r_dot = V sin(gamma_s)`` from the
+   altitude at the start, and the law gets ``gamma_s + k_a (h_r - h) / V`` (limited to
+   +-``altitude_hold_limit_rad``).  A flight-path command alone lets the altitude drift with any
+   flight-path error the loop cannot see: a sensor bias b holds the measured gamma on gamma_r
+   and the vehicle climbs at V b (at M 8.89, 0.01 deg of bias is 1.5 ft/s: 3,300 ft over the
+   thesis's 2,200 s, into the ceiling).  With the track the drift is bounded to ``V b / k_a``
+   (480 ft for 0.03 deg of bias at the default k_a = 0.01 1/s, a 100-s time constant), and
+   without a bias h follows h_r, the commanded profile.
+
 The filter is an ODE (:meth:`CommandGovernor.derivatives`) that the monolithic reference
 integrates with the plant; a co-simulation slave integrates it with :meth:`advance` (Heun
 substeps of at most ``substep_s``, the measured altitude and speed held over the step).
@@ -95,6 +105,10 @@ class GovernorSettings:
     altitude_protection: bool = True
     #: longest Heun substep of :meth:`CommandGovernor.advance` [s]
     substep_s: float = 0.01
+    #: gain k_a of the altitude track [1/s]; 0: off (the thesis's flight-path command alone)
+    altitude_hold_gain_1_s: float = 0.01
+    #: largest flight-path correction of the altitude track [rad]
+    altitude_hold_limit_rad: float = 0.2 * DEG
 
     def __post_init__(self):
         for name in ("gamma_rate_limit_rad_s", "gamma_accel_limit_rad_s2", "mach_rate_limit_1_s",
@@ -103,6 +117,10 @@ class GovernorSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise ValueError(f"governor {name}={v!r} is not allowed: must be finite and > 0")
+        for name in ("altitude_hold_gain_1_s", "altitude_hold_limit_rad"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"governor {name}={v!r} is not allowed: must be finite and >= 0")
         lo, hi = self.mach_command_range
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise ValueError(f"governor mach_command_range={self.mach_command_range!r} is not "
@@ -120,7 +138,8 @@ _MRATE = int(GovernorFlag.MACH_RATE_LIMITED)
 class CommandGovernor:
     """The command shaping of the module docstring.
 
-    State ``s = [M_s, M_s_dot, gamma_s, gamma_s_dot]`` (the shaped references and their rates).
+    State ``s = [M_s, M_s_dot, gamma_s, gamma_s_dot, h_r]`` (the shaped references, their
+    rates, and the altitude track).
 
     Parameters
     ----------
@@ -139,9 +158,23 @@ class CommandGovernor:
                    s.altitude_gain_1_s)
 
     @staticmethod
-    def initial_state(mach_ref: float, gamma_ref: float) -> list[float]:
-        """The filter at rest on the given references."""
-        return [float(mach_ref), 0.0, float(gamma_ref), 0.0]
+    def initial_state(mach_ref: float, gamma_ref: float, altitude_m: float) -> list[float]:
+        """The filter at rest on the given references, the track at the altitude."""
+        return [float(mach_ref), 0.0, float(gamma_ref), 0.0, float(altitude_m)]
+
+    def gamma_for_law(self, state, altitude_m: float, velocity_m_s: float) -> float:
+        """The flight-path reference the law tracks: ``gamma_s`` plus the altitude track's
+        correction (step 4)."""
+        ka = self.settings.altitude_hold_gain_1_s
+        if ka == 0.0:
+            return state[2]
+        corr = ka * (state[4] - altitude_m) / velocity_m_s
+        lim = self.settings.altitude_hold_limit_rad
+        if corr > lim:
+            corr = lim
+        elif corr < -lim:
+            corr = -lim
+        return state[2] + corr
 
     def targets(self, mach_ref: float, gamma_ref: float, mach: float, altitude_m: float,
                 velocity_m_s: float) -> tuple[float, float, int, float]:
@@ -191,38 +224,43 @@ class CommandGovernor:
             a = -accel
         return a, limited
 
-    def derivatives(self, state, mach_c: float, gamma_c: float) -> tuple[list[float], int]:
-        """``(s_dot, rate flags)`` for the limited commands (step 3)."""
+    def derivatives(self, state, mach_c: float, gamma_c: float, velocity_m_s: float
+                    ) -> tuple[list[float], int]:
+        """``(s_dot, rate flags)`` for the limited commands (steps 3 and 4)."""
         g = self._g
         am, lm = self._filter(state[0], state[1], mach_c, g[4], g[5])
         ag, lg = self._filter(state[2], state[3], gamma_c, g[2], g[3])
-        return [state[1], am, state[3], ag], (_MRATE if lm else 0) | (_GRATE if lg else 0)
+        return ([state[1], am, state[3], ag, velocity_m_s * math.sin(state[2])],
+                (_MRATE if lm else 0) | (_GRATE if lg else 0))
 
     def at_rest(self, state, mach_c: float, gamma_c: float) -> bool:
-        """The filter sits on its targets (the step can be skipped)."""
+        """The filter sits on its targets (only the track moves, at a constant rate)."""
         return (state[0] == mach_c and state[2] == gamma_c and state[1] == 0.0
                 and state[3] == 0.0)
 
-    def advance(self, state, mach_c: float, gamma_c: float, h_s: float
+    def advance(self, state, mach_c: float, gamma_c: float, h_s: float, velocity_m_s: float
                 ) -> tuple[list[float], int]:
-        """``(state after h_s, rate flags at its end)`` with the limited commands held (Heun
-        substeps of at most ``substep_s``)."""
+        """``(state after h_s, rate flags at its end)`` with the limited commands and the speed
+        held (Heun substeps of at most ``substep_s``)."""
         s = list(state)
-        if not h_s > 0.0 or self.at_rest(s, mach_c, gamma_c):
+        if not h_s > 0.0:
+            return s, 0
+        if self.at_rest(s, mach_c, gamma_c):
+            s[4] += h_s * velocity_m_s * math.sin(s[2])  # exact: gamma_s constant
             return s, 0
         n = max(1, int(math.ceil(h_s / self.settings.substep_s - 1e-9)))
         dt = h_s / n
         deriv = self.derivatives
+        v = velocity_m_s
         for _ in range(n):
-            k1, _ = deriv(s, mach_c, gamma_c)
-            p = [s[0] + dt * k1[0], s[1] + dt * k1[1], s[2] + dt * k1[2], s[3] + dt * k1[3]]
-            k2, _ = deriv(p, mach_c, gamma_c)
+            k1, _ = deriv(s, mach_c, gamma_c, v)
+            p = [s[i] + dt * k1[i] for i in range(5)]
+            k2, _ = deriv(p, mach_c, gamma_c, v)
             h2 = 0.5 * dt
-            s = [s[0] + h2 * (k1[0] + k2[0]), s[1] + h2 * (k1[1] + k2[1]),
-                 s[2] + h2 * (k1[2] + k2[2]), s[3] + h2 * (k1[3] + k2[3])]
+            s = [s[i] + h2 * (k1[i] + k2[i]) for i in range(5)]
         # land exactly on a reached target (no endless creep of the last ulp)
         if abs(s[0] - mach_c) < 1e-12 and abs(s[1]) < 1e-12:
             s[0], s[1] = mach_c, 0.0
         if abs(s[2] - gamma_c) < 1e-14 and abs(s[3]) < 1e-14:
             s[2], s[3] = gamma_c, 0.0
-        return s, deriv(s, mach_c, gamma_c)[1]
+        return s, deriv(s, mach_c, gamma_c, v)[1]

@@ -177,13 +177,13 @@ class LimitAwareImc:
                                   bool(use_engine_limit))
         self._initialized = False
         self._xi = [0.0, 0.0, 0.0]
-        self._gov = [0.0, 0.0, 0.0, 0.0]
+        self._gov = [0.0, 0.0, 0.0, 0.0, 0.0]
         self._y0 = (0.0, 0.0, 0.0)
         self._f0 = (0.0, 0.0, 0.0)
 
     # -- state ----------------------------------------------------------------------------
-    #: length of the continuous state (observer xi, governor filter)
-    N_STATES = 7
+    #: length of the continuous state (observer xi, governor filter and altitude track)
+    N_STATES = 8
 
     def initialize(self, meas: Measurement) -> None:
         """Start the internal states at a measured state: the observer by ``observer_init``,
@@ -194,19 +194,19 @@ class LimitAwareImc:
         y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
         mode = self.settings.observer_init if self.settings.use_observer else "zero"
         self._xi = self.observer.initial_state(y, f, mode)
-        self._gov = self.governor.initial_state(meas.mach, meas.gamma_rad)
+        self._gov = self.governor.initial_state(meas.mach, meas.gamma_rad, meas.altitude_m)
         self._y0, self._f0 = y, f
         self.law.reset()
         self._initialized = True
 
     def state_vector(self) -> list[float]:
-        """The continuous state [xi (3), filter (4)]."""
+        """The continuous state [xi (3), filter (4), altitude track (1)]."""
         return list(self._xi) + list(self._gov)
 
     def set_state_vector(self, z: Sequence[float]) -> None:
         """Set the continuous state (the reference's integrator owns it)."""
         self._xi = [float(z[0]), float(z[1]), float(z[2])]
-        self._gov = [float(z[3]), float(z[4]), float(z[5]), float(z[6])]
+        self._gov = [float(z[3]), float(z[4]), float(z[5]), float(z[6]), float(z[7])]
 
     def get_state(self) -> dict[str, Any]:
         """Everything the next call depends on, JSON-able (an FMU's get/setFMUstate)."""
@@ -216,9 +216,9 @@ class LimitAwareImc:
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore a state from :meth:`get_state`."""
         vals = list(state["xi"]) + list(state["governor"]) + list(state["y0"]) + list(state["f0"])
-        if len(vals) != 13 or not all(math.isfinite(float(v)) for v in vals):
+        if len(vals) != 14 or not all(math.isfinite(float(v)) for v in vals):
             raise ValueError(f"limit-aware IMC state={state!r} is not allowed: needs finite xi (3), "
-                             "governor (4), y0 (3), f0 (3)")
+                             "governor (5), y0 (3), f0 (3)")
         self._initialized = bool(state["initialized"])
         self._xi = [float(v) for v in state["xi"]]
         self._gov = [float(v) for v in state["governor"]]
@@ -277,7 +277,8 @@ class LimitAwareImc:
         d = self.observer.estimate(self._xi, y) if self.settings.use_observer else (0.0, 0.0, 0.0)
         mc, gc, gflags, ceiling = targets
         if self.settings.use_governor:
-            m_s, m_s_dot, g_s, g_s_dot = self._gov
+            m_s, m_s_dot, g_s, g_s_dot, _ = self._gov
+            g_s = self.governor.gamma_for_law(self._gov, meas.altitude_m, p.v)
         else:
             m_s, m_s_dot, g_s, g_s_dot = mc, 0.0, gc, 0.0
         phi_upper = None
@@ -301,10 +302,10 @@ class LimitAwareImc:
             flags |= _ELIM
         return LimitAwareOutput(out, m_s, g_s, mc, gc, d, out.phi_upper_bound, ceiling, flags)
 
-    def _governor_rates(self, targets) -> tuple[list[float], int]:
+    def _governor_rates(self, targets, velocity_m_s: float) -> tuple[list[float], int]:
         if not self.settings.use_governor:
-            return [0.0, 0.0, 0.0, 0.0], 0
-        return self.governor.derivatives(self._gov, targets[0], targets[1])
+            return [0.0, 0.0, 0.0, 0.0, 0.0], 0
+        return self.governor.derivatives(self._gov, targets[0], targets[1], velocity_m_s)
 
     def output(self, meas: Measurement, mach_ref: float, gamma_ref: float) -> LimitAwareOutput:
         """The commands at the current internal state and measurements (no state change but
@@ -315,7 +316,7 @@ class LimitAwareImc:
             self._check(meas)
         p, _ = self._prepare(meas)
         targets = self._targets(meas, mach_ref, gamma_ref, p.v)
-        return self._evaluate(meas, p, targets, self._governor_rates(targets)[1])
+        return self._evaluate(meas, p, targets, self._governor_rates(targets, p.v)[1])
 
     def rhs(self, meas: Measurement, mach_ref: float, gamma_ref: float
             ) -> tuple[LimitAwareOutput, list[float]]:
@@ -324,7 +325,7 @@ class LimitAwareImc:
         self._check(meas)
         p, f = self._prepare(meas)
         targets = self._targets(meas, mach_ref, gamma_ref, p.v)
-        gdot, rflags = self._governor_rates(targets)
+        gdot, rflags = self._governor_rates(targets, p.v)
         out = self._evaluate(meas, p, targets, rflags)
         if self.settings.use_observer:
             y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
@@ -349,9 +350,9 @@ class LimitAwareImc:
             if self.settings.use_observer:
                 self._xi = self.observer.advance(self._xi, self._y0, self._f0, y, f, h_s)
             if self.settings.use_governor:
-                self._gov, rflags = self.governor.advance(self._gov, targets[0], targets[1], h_s)
+                self._gov, rflags = self.governor.advance(self._gov, targets[0], targets[1], h_s, p.v)
         elif self.settings.use_governor:
-            rflags = self._governor_rates(targets)[1]
+            rflags = self._governor_rates(targets, p.v)[1]
         self._y0, self._f0 = y, f
         return self._evaluate(meas, p, targets, rflags)
 
@@ -372,7 +373,7 @@ def _controller_defaults() -> dict[str, Any]:
         "gamma_accel_limit_rad_s2": g.gamma_accel_limit_rad_s2,
         "mach_rate_limit_1_s": g.mach_rate_limit_1_s, "mach_accel_limit_1_s2": g.mach_accel_limit_1_s2,
         "altitude_protection": True, "altitude_gain_1_s": g.altitude_gain_1_s,
-        "altitude_decel_m_s2": g.altitude_decel_m_s2,
+        "altitude_decel_m_s2": g.altitude_decel_m_s2, "altitude_hold_gain_1_s": g.altitude_hold_gain_1_s,
         "ceiling_phi_margin": DEFAULT_CEILING_PHI_MARGIN, "engine_limit": True,
     }
 
@@ -428,6 +429,7 @@ def build_controller(settings: dict[str, Any] | None = None) -> "ImcController |
         mach_accel_limit_1_s2=float(s["mach_accel_limit_1_s2"]),
         altitude_gain_1_s=float(s["altitude_gain_1_s"]),
         altitude_decel_m_s2=float(s["altitude_decel_m_s2"]),
+        altitude_hold_gain_1_s=float(s["altitude_hold_gain_1_s"]),
         altitude_protection=bool(s["altitude_protection"]))
     ceiling = None
     if bool(s["command_shaping"]) and bool(s["altitude_protection"]):
