@@ -236,6 +236,24 @@ def cmd_model_mismatch(args) -> int:
     return 0
 
 
+def cmd_compare_laws(args) -> int:
+    """The thesis scenario with the thesis's law and with the limit-aware law."""
+    import json
+    from pathlib import Path
+    from orchestration.law_comparison import compare_laws, table_lines, write_comparison
+    if args.output:
+        metrics = write_comparison(Path(args.output))
+    else:
+        metrics, _ = compare_laws()
+    if args.json:
+        print(json.dumps(metrics, indent=2, allow_nan=False))
+    else:
+        print("\n".join(table_lines(metrics)))
+        if args.output:
+            print(f"table, JSON and figure in {args.output}")
+    return 0
+
+
 def cmd_report(args) -> int:
     from pathlib import Path
     from orchestration.report import run_report
@@ -443,6 +461,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--interval-s", type=float, default=1.0, help="sample interval of the comparison [s] (default 1)")
     p.set_defaults(func=cmd_model_mismatch)
+    p = sub.add_parser("compare-laws", help="the thesis scenario through the reference with the thesis's law and"
+                       " with the limit-aware law: a table and a figure")
+    p.add_argument("-o", "--output", help="folder for law_comparison.{json,md,png}")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.set_defaults(func=cmd_compare_laws)
     p = sub.add_parser("run", help="co-simulate a scenario file with the FMUs (results, metadata)")
     p.add_argument("scenario")
     p.add_argument("-o", "--output", default="results/run")

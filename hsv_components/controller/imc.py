@@ -877,7 +877,11 @@ class ImcController:
         beyond the thesis, for a shaped reference; a Mach feed-forward is ``-d_mach``)."""
         self._phi_range(p, phi_upper)
         self._step1_bases(p, mach_ref, gamma_ref, d_mach, d_gamma - gamma_rate_ff, d_q)
-        dz, (res, ar, phi, phi_u, fl), n = self._solve_delta_e_zeta(p)
+        direct = self._solve_exact_direct(p) if self.variant == "exact" else None
+        if direct is None:
+            dz, (res, ar, phi, phi_u, fl), n = self._solve_delta_e_zeta(p)
+        else:
+            dz, (res, ar, phi, phi_u, fl), n = direct
         flags = p.flags | fl
         if -1e-6 < ar < 1e-6:
             flags |= _AR_ZERO
@@ -1018,6 +1022,167 @@ class ImcController:
             if -10.0 < sl < -0.1:  # g' = h' - 1 with h' ~ -0.5 on the fitted CDM
                 self._slope = sl
         return best_x, best, n
+
+    def _solve_exact_direct(self, p: "_Point"):
+        """Exact variant: step 1 and 4.79 as one system, by Newton from the warm start.
+
+        The circular dependency is removed by substitution rather than iterated: with
+        ``de(a, phi) = (c8(a) + c9(a) phi + d_Q) inv`` (4.79) inside z1 and z2, the two rows::
+
+            R1(a, phi) = k (t0 cos a - d0 + t1 phi cos a) - z1(de(a, phi))     (M row, 4.45)
+            R2(a, phi) = k (t0 sin a + l0 + t1 phi sin a) - z2(de(a, phi))     (M x gamma row, 4.46)
+
+        are solved for (alpha_r, phi) with their analytic Jacobian (:meth:`_direct_both_rows`);
+        with phi beyond a bound, the gamma row alone, ``R2(a, phi_bound) = 0``, for alpha_r, and
+        the two-row phi at the resulting de_zeta confirms the saturation
+        (:meth:`_direct_saturated`).  These are the secant's equations
+        (:meth:`_solve_delta_e_zeta`): the root is the same to rounding, at a few cheap
+        evaluations per call instead of three secant steps each with its Newton solves.  The
+        order of the two tries follows the warm start (saturated last time: alpha_r differs from
+        the two-row root).  Returns None -- the secant path then runs, with all its guards, and
+        the result is the secant's exactly -- when a solve does not converge in a few steps,
+        leaves the alpha_r limits, meets a guarded case (tiny Jacobian or thrust effectiveness,
+        an empty cap interval, no saturation awareness), or finds a two-row phi more than 1
+        outside its range (where the system has more than one root).
+        """
+        if not self.saturation_aware or p.flags & _CAP_INF:
+            return None
+        if self._warm and self._ar_prev != self._ar_f_prev:
+            return self._direct_saturated(p) or self._direct_both_rows(p)
+        return self._direct_both_rows(p) or self._direct_saturated(p)
+
+    def _direct_both_rows(self, p: "_Point"):
+        """Both rows with de_zeta substituted (unsaturated): the result, or None."""
+        c = self._consts
+        cta, cta2, cta3, ctp, ctap, cta2p, cta3p = c[11], c[12], c[13], c[14], c[15], c[16], c[17]
+        cla, cda, cda2 = c[22], c[24], c[25]
+        k, inv, kzt = p.k, p.inv, p.kzt
+        q0, q1, q2, q3 = p.q0, p.q1, p.q2, p.q3
+        c2, c3, mc6, b1, b2, dq = p.c2, p.c3, p.mc6, p.base1, p.base2, p.d_q
+        a_lo, a_hi = self.alpha_ref_limits_rad
+        sin, cos = math.sin, math.cos
+        # warm start: alpha from the last two-row root, phi from the M row there
+        a = self._ar_f_prev if self._warm else p.alpha
+        d0v = self._dz_prev if self._warm else (p.c8a + dq) * inv
+        t1a = ctp + a * (ctap + a * (cta2p + a * cta3p))
+        t0a = p.ct0e + a * (cta + a * (cta2 + a * cta3))
+        den = k * t1a * cos(a)
+        if abs(den) < p.t1_small:
+            return None
+        ph = (b1 + d0v * (c2 + c3 * d0v) - k * (t0a * cos(a) - (p.cd0e + a * (cda + a * cda2)))) / den
+        for n in range(1, 9):
+            s_, co = sin(a), cos(a)
+            t0 = p.ct0e + a * (cta + a * (cta2 + a * cta3))
+            t0p = cta + a * (2.0 * cta2 + 3.0 * a * cta3)
+            t1 = ctp + a * (ctap + a * (cta2p + a * cta3p))
+            t1p = ctap + a * (2.0 * cta2p + 3.0 * a * cta3p)
+            d0 = p.cd0e + a * (cda + a * cda2)
+            l0 = p.cl0e + cla * a
+            de = (q0 + a * (q1 + a * (q2 + a * q3)) + kzt * t1 * ph + dq) * inv
+            de_a = (q1 + a * (2.0 * q2 + 3.0 * a * q3) + kzt * t1p * ph) * inv
+            de_p = kzt * t1 * inv
+            dz1 = c2 + 2.0 * c3 * de
+            r1 = k * (t0 * co - d0 + t1 * ph * co) - (b1 + de * (c2 + c3 * de))
+            r2 = k * (t0 * s_ + l0 + t1 * ph * s_) - (b2 - mc6 * de)
+            j11 = k * (t0p * co - t0 * s_ - cda - 2.0 * cda2 * a + ph * (t1p * co - t1 * s_)) - dz1 * de_a
+            j12 = k * t1 * co - dz1 * de_p
+            j21 = k * (t0p * s_ + t0 * co + cla + ph * (t1p * s_ + t1 * co)) + mc6 * de_a
+            j22 = k * t1 * s_ + mc6 * de_p
+            det = j11 * j22 - j12 * j21
+            if not abs(det) > 1e-12 * (abs(j11 * j22) + abs(j12 * j21)):
+                return None
+            da = (r1 * j22 - r2 * j12) / det
+            dp = (j11 * r2 - j21 * r1) / det
+            a -= da
+            ph -= dp
+            if -_NEWTON_STEP_TOL < da < _NEWTON_STEP_TOL and -1e-8 < dp < 1e-8:
+                break
+        else:
+            return None
+        if not (a_lo <= a <= a_hi and p.lo <= ph <= p.hi):
+            return None  # NaN included; saturated or clamped: not this branch
+        # the guards of the secant path at the root (thrust effectiveness, dF/da)
+        dz = (q0 + a * (q1 + a * (q2 + a * q3)) + kzt * (ctp + a * (ctap + a * (cta2p + a * cta3p))) * ph
+              + dq) * inv  # 4.79
+        z1 = b1 + dz * (c2 + c3 * dz)
+        z2 = b2 - mc6 * dz
+        if abs(k * (ctp + a * (ctap + a * (cta2p + a * cta3p))) * cos(a)) < p.t1_small or \
+                abs(_f_mg(a, c, p, z1, z2)[1]) < p.fp_small:
+            return None
+        self._ar_f_prev = a
+        return dz, (0.0, a, ph, ph, 0), n
+
+    def _direct_saturated(self, p: "_Point"):
+        """The gamma row at a phi bound with de_zeta substituted, the saturation confirmed by
+        the two-row phi at that de_zeta: the result, or None."""
+        c = self._consts
+        cta, cta2, cta3, ctp, ctap, cta2p, cta3p = c[11], c[12], c[13], c[14], c[15], c[16], c[17]
+        cla = c[22]
+        k, inv, kzt = p.k, p.inv, p.kzt
+        q0, q1, q2, q3 = p.q0, p.q1, p.q2, p.q3
+        mc6, b2, dq = p.mc6, p.base2, p.d_q
+        a_lo, a_hi = self.alpha_ref_limits_rad
+        sin, cos = math.sin, math.cos
+        # which bound: the two-row phi at the warm de_zeta
+        d0v = self._dz_prev if self._warm else (p.c8a + dq) * inv
+        r0 = self._two_row_phi(p, d0v)
+        if r0 is None:
+            return None
+        phi_u0 = r0[1]
+        if p.lo <= phi_u0 <= p.hi:
+            return None
+        high = phi_u0 > p.hi
+        phi = p.hi if high else p.lo
+        a = self._ar_prev if self._warm and a_lo <= self._ar_prev <= a_hi else r0[0]
+        for n in range(1, 9):
+            s_, co = sin(a), cos(a)
+            t0 = p.ct0e + a * (cta + a * (cta2 + a * cta3))
+            t0p = cta + a * (2.0 * cta2 + 3.0 * a * cta3)
+            t1 = ctp + a * (ctap + a * (cta2p + a * cta3p))
+            t1p = ctap + a * (2.0 * cta2p + 3.0 * a * cta3p)
+            l0 = p.cl0e + cla * a
+            de = (q0 + a * (q1 + a * (q2 + a * q3)) + kzt * t1 * phi + dq) * inv
+            de_a = (q1 + a * (2.0 * q2 + 3.0 * a * q3) + kzt * t1p * phi) * inv
+            r2 = k * (t0 * s_ + l0 + t1 * phi * s_) - (b2 - mc6 * de)
+            j = k * (t0p * s_ + t0 * co + cla + phi * (t1p * s_ + t1 * co)) + mc6 * de_a
+            if not abs(j) > p.fp_small:
+                return None
+            st = r2 / j
+            a -= st
+            if -_NEWTON_STEP_TOL < st < _NEWTON_STEP_TOL:
+                break
+        else:
+            return None
+        if not (a_lo <= a <= a_hi):
+            return None  # NaN included; the clamp is the secant path's
+        dz = (q0 + a * (q1 + a * (q2 + a * q3)) + kzt * (ctp + a * (ctap + a * (cta2p + a * cta3p))) * phi
+              + dq) * inv  # 4.79
+        r1 = self._two_row_phi(p, dz)  # confirms the saturation at the root
+        if r1 is None or (r1[1] > p.hi) != high or (r1[1] < p.lo) == high:
+            return None
+        fl = (_PHI_HIGH | (_CAP if p.cap_hi else 0) | (_ENGINE if p.engine_hi else 0)) if high else \
+            (_PHI_LOW | (_CAP if p.cap_lo else 0))
+        self._ar_prev = a
+        return dz, (0.0, a, phi, r1[1], fl), n + r0[2] + r1[2]
+
+    def _two_row_phi(self, p: "_Point", d: float):
+        """(alpha, phi, evaluations) of both rows of step 1 at a given de_zeta (the secant
+        path's :meth:`_solve_both_rows`), or None where it would raise a flag."""
+        z1 = p.base1 + d * (p.c2 + p.c3 * d)
+        z2 = p.base2 - p.mc6 * d
+        a_lo, a_hi = self.alpha_ref_limits_rad
+        ar, fl, fp = _newton(_f_mg, self._ar_f_prev, (self._consts, p, z1, z2), a_lo, a_hi)
+        if fl or abs(fp) < p.fp_small:
+            return None
+        c = self._consts
+        co = math.cos(ar)
+        t0 = p.ct0e + ar * (c[11] + ar * (c[12] + ar * c[13]))
+        d0 = p.cd0e + ar * (c[24] + ar * c[25])
+        tt = p.k * (c[14] + ar * (c[15] + ar * (c[16] + ar * c[17]))) * co
+        if abs(tt) < p.t1_small:
+            return None
+        self._ar_f_prev = ar
+        return ar, (z1 - p.k * (t0 * co - d0)) / tt, 1
 
     def _pitch_steps(self, p: "_Point", ar: float, phi: float, q: float, d_gamma: float,
                      d_q: float) -> tuple[float, float, float]:
