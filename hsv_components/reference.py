@@ -418,20 +418,24 @@ def command_response(res: ReferenceResult, command_time_s: float, window_s: floa
 # The thesis's Section 4.4 scenario on our truth model
 # ---------------------------------------------------------------------------------------
 #: Command switch and stop times of the Mach-tracking scenario, derived from the truth model
-#: with the default gains and the exact variant: the acceleration 8.89 -> 10.5 settles (|M - M_r|
-#: < 0.01 and stays) after 1316 s with phi at 1.1 for 1331 s, so the 9.5 command comes at
-#: 1800 s (36 % margin); the deceleration settles in 153 s (M) and 298 s (|gamma| < 0.01 deg),
-#: so the run ends at 2200 s.  The engine's thrust margin at full throttle is small on this
-#: truth model (0.003 Mach/s), hence the long acceleration (the thesis's TM is faster).
+#: with the default gains and the exact variant of the thesis's law: its acceleration
+#: 8.89 -> 10.5 settles (|M - M_r| < 0.01 and stays) after 1316 s with phi at 1.1 for 1331 s,
+#: so the 9.5 command comes at 1800 s (36 % margin); the deceleration settles in 153 s (M) and
+#: 298 s (|gamma| < 0.01 deg), so the run ends at 2200 s.  The thesis's law is that slow because
+#: it climbs 6,650 ft with phi saturated, where the full-throttle thrust margin is about 6x
+#: smaller; the limit-aware law holds the altitude and settles after 532 s (docs/controller.md).
 THESIS_SWITCH_S = 1800.0
 THESIS_STOP_S = 2200.0
 
 
-def thesis_mach_tracking(variant: str = "exact", gains=None, output_interval_s: float = 0.05) -> ReferenceCase:
-    """Table 4.2 start, M_r 8.89 -> 10.5 at 0 s -> 9.5 at :data:`THESIS_SWITCH_S`, gamma_r 0."""
+def thesis_mach_tracking(variant: str = "exact", gains=None, output_interval_s: float = 0.05,
+                         limit_aware: bool = True) -> ReferenceCase:
+    """Table 4.2 start, M_r 8.89 -> 10.5 at 0 s -> 9.5 at :data:`THESIS_SWITCH_S`, gamma_r 0;
+    by default with the limit-aware law (the controller FMU's default), ``limit_aware=False``:
+    the thesis's law alone."""
     return ReferenceCase("thesis_mach_tracking", commands=(Command(0.0, 10.5), Command(THESIS_SWITCH_S, 9.5)),
                          stop_time_s=THESIS_STOP_S, output_interval_s=output_interval_s, gains=gains,
-                         variant=variant)
+                         variant=variant, limit_aware=limit_aware)
 
 
 def thesis_gains_case(variant: str = "exact", mach_ref: float = 8.9) -> ReferenceCase:

@@ -264,7 +264,8 @@ def cmd_report(args) -> int:
 def cmd_reference_thesis(args) -> int:
     from pathlib import Path
     from orchestration.reference_run import run_thesis_reference
-    run_thesis_reference(Path(args.output), variant=args.variant, check=not args.no_check)
+    run_thesis_reference(Path(args.output), variant=args.variant, check=not args.no_check,
+                         limit_aware=args.law == "limit_aware")
     return 0
 
 
@@ -481,6 +482,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="results/reference", help="output folder")
     p.add_argument("--variant", choices=("exact", "thesis"), default="exact")
     p.add_argument("--no-check", action="store_true", help="skip the second integrator")
+    p.add_argument("--law", choices=("limit_aware", "thesis"), default="limit_aware",
+                   help="the controller: the limit-aware IMC (default, as the controller FMU) or the thesis's law alone")
     p.set_defaults(func=cmd_reference_thesis)
     p = sub.add_parser("report", help="the truth model's standard study with plots")
     p.add_argument("-o", "--output", default="results/report", help="output folder")

@@ -13,12 +13,13 @@ from hsv_components import reference as ref
 from orchestration import plots
 
 
-def run_thesis_reference(out_dir: Path, variant: str = "exact", check: bool = True) -> dict:
+def run_thesis_reference(out_dir: Path, variant: str = "exact", check: bool = True,
+                         limit_aware: bool = True) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
-    case = ref.thesis_mach_tracking(variant=variant)
+    case = ref.thesis_mach_tracking(variant=variant, limit_aware=limit_aware)
     main = ref.simulate(case, method="DOP853")
     record = {
-        "case": case.name, "variant": variant, "method": main.method,
+        "case": case.name, "variant": variant, "limit_aware": limit_aware, "method": main.method,
         "stop_reason": main.stop_reason, "completed": main.completed,
         "rhs_evaluations": main.rhs_evaluations, "wall_time_s": main.wall_time_s,
         "metrics": ref.tracking_metrics(main),

@@ -177,7 +177,8 @@ def test_export_layout_schema_and_parameter_sets(ssp_path, truth_trim):
     assert _parameter_set(root, "plant") == {"init_mode": "0", "init_mach": "8.89",
                                              "init_altitude_m": repr(104007.0 * 0.3048)}
     _, tr = truth_trim
-    assert _parameter_set(root, "controller") == {"mach_ref": "8.89", "variant": "0", "trim_offset": "false",
+    assert _parameter_set(root, "controller") == {"mach_ref": "8.89", "variant": "0", "limit_aware": "false",
+                                                  "trim_offset": "false",
                                                   "trim_elevator_rad": repr(float(tr.input[0])),
                                                   "trim_fuel_air_ratio": repr(float(tr.input[1]))}
     act = _parameter_set(root, "actuator")
