@@ -238,3 +238,19 @@ def test_limit_aware_refuses_the_trim_offset(open_fmu, truth_trim):
         h.initialize(trim_offset=True, **ins)
     assert any("trim_offset=true applies to the thesis law only" in m[2] for m in h.messages), h.messages
     h.close()
+
+
+@pytest.mark.parametrize("name, value, fragment", [
+    ("gamma_rate_limit_rad_s", 0.0, "gamma_rate_limit_rad_s=0.0 is not allowed: must be finite and > 0"),
+    ("observer_bandwidth_q_1_s", -1.0, "observer bandwidths_1_s="),
+    ("ceiling_phi_margin", 0.5, "0.5"),
+    ("altitude_hold_gain_1_s", -0.1, "altitude_hold_gain_1_s=-0.1 is not allowed"),
+])
+def test_limit_aware_settings_out_of_range_fail_initialization_with_the_name(open_fmu, truth_trim, name, value,
+                                                                             fragment):
+    ins = _inputs(truth_trim, 8.89)
+    h = open_fmu(IMC)
+    with pytest.raises(Exception):
+        h.initialize(**{name: value}, **ins)
+    assert any(fragment in m[2] for m in h.messages), h.messages
+    h.close()
