@@ -209,7 +209,7 @@ def test_the_advance_of_the_slave_follows_the_continuous_law(trim_state):
     za, zb = a.state_vector(), b.state_vector()
     assert za[5] > 0.0  # the flight-path reference moved
     for i in range(len(za)):
-        assert za[i] == pytest.approx(zb[i], rel=1e-4, abs=1e-9), i
+        assert za[i] == pytest.approx(zb[i], rel=1e-2, abs=1e-9), i  # Euler: O(h/t), 0.5 %
 
 
 def test_state_round_trip_and_bad_inputs(trim_state):
