@@ -76,6 +76,12 @@ def _fixed(name: str, description: str, start: float, **kw):
     return real(name, "parameter", description, start=float(start), **kw)
 
 
+#: the Real outputs every step writes, in value-reference order (HsvSlave.REAL_BLOCK)
+_STEP_REALS = ("elevator_cmd_rad", "fuel_air_ratio_cmd", "alpha_ref_rad", "q_ref_rad_s", "delta_e_zeta_rad",
+               "delta_e_psi_rad", "residual_4_79_rad", "mach_ref_shaped", "gamma_ref_shaped_rad",
+               "mach_command_limited", "gamma_command_limited_rad", "d_mach_1_s", "d_gamma_rad_s", "d_q_rad_s2",
+               "phi_upper_bound", "ceiling_altitude_m")
+_N_STEP_REALS = len(_STEP_REALS)
 _G = DEFAULT_GOVERNOR
 _L = DEFAULT_OBSERVER_BANDWIDTHS_1_S
 
@@ -180,6 +186,7 @@ class HsvImcController(HsvSlave):
              depends_on=(), initial_depends_on=_INIT),
     )
     STATE_ATTRIBUTES = ("_warm", "_offset")
+    REAL_BLOCK = _STEP_REALS + ("trim_offset_elevator_rad", "trim_offset_fuel_air_ratio")
 
     @property
     def _warm(self) -> dict:
@@ -251,29 +258,22 @@ class HsvImcController(HsvSlave):
             else:
                 full = c.advance(self._measurement(), self.mach_ref, self.gamma_ref_rad, step_size)
             out = full.law
-            self.mach_ref_shaped, self.gamma_ref_shaped_rad = full.mach_ref_shaped, full.gamma_ref_shaped_rad
-            self.mach_command_limited = full.mach_command_limited
-            self.gamma_command_limited_rad = full.gamma_command_limited_rad
-            self.d_mach_1_s, self.d_gamma_rad_s, self.d_q_rad_s2 = full.disturbance
-            self.ceiling_altitude_m = full.ceiling_altitude_m
+            d = full.disturbance
+            shaped = (full.mach_ref_shaped, full.gamma_ref_shaped_rad, full.mach_command_limited,
+                      full.gamma_command_limited_rad, d[0], d[1], d[2])
+            ceiling = full.ceiling_altitude_m
             self.limit_flags = int(full.limit_flags)
         else:
             out = c.evaluate(self.mach, self.flight_path_angle_rad, self.alpha_rad, self.pitch_rate_rad_s,
                              self.altitude_m, (self.eta1_m, self.eta2_m, self.eta3_m), self.mach_ref,
                              self.gamma_ref_rad, phi_measured=self.fuel_air_ratio)
-            self.mach_ref_shaped = self.mach_command_limited = self.mach_ref
-            self.gamma_ref_shaped_rad = self.gamma_command_limited_rad = self.gamma_ref_rad
-            self.d_mach_1_s = self.d_gamma_rad_s = self.d_q_rad_s2 = 0.0
-            self.ceiling_altitude_m = NO_CEILING_ALTITUDE_M
+            shaped = (self.mach_ref, self.gamma_ref_rad, self.mach_ref, self.gamma_ref_rad, 0.0, 0.0, 0.0)
+            ceiling = NO_CEILING_ALTITUDE_M
             self.limit_flags = 0
-        self.elevator_cmd_rad = out.elevator_cmd_rad
-        self.fuel_air_ratio_cmd = out.fuel_air_ratio_cmd
-        self.alpha_ref_rad = out.alpha_ref_rad
-        self.q_ref_rad_s = out.q_ref_rad_s
-        self.delta_e_zeta_rad = out.delta_e_zeta_rad
-        self.delta_e_psi_rad = out.delta_e_psi_rad
-        self.residual_4_79_rad = out.residual_4_79
-        self.phi_upper_bound = out.phi_upper_bound
+        # every step output in one assignment (REAL_BLOCK order)
+        self._real_block[:_N_STEP_REALS] = (
+            out.elevator_cmd_rad, out.fuel_air_ratio_cmd, out.alpha_ref_rad, out.q_ref_rad_s,
+            out.delta_e_zeta_rad, out.delta_e_psi_rad, out.residual_4_79, *shaped, out.phi_upper_bound, ceiling)
         self.iterations = int(out.iterations)
         self.flags = int(out.flags)
         self.elevator_cmd_beyond_limit = abs(out.elevator_cmd_rad) > 15.0 * DEG
