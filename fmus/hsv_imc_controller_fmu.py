@@ -186,6 +186,7 @@ class HsvImcController(HsvSlave):
              depends_on=(), initial_depends_on=_INIT),
     )
     STATE_ATTRIBUTES = ("_warm", "_offset")
+    FEEDTHROUGH = True
     REAL_BLOCK = _STEP_REALS + ("trim_offset_elevator_rad", "trim_offset_fuel_air_ratio")
 
     @property
@@ -279,6 +280,15 @@ class HsvImcController(HsvSlave):
         self.elevator_cmd_beyond_limit = abs(out.elevator_cmd_rad) > 15.0 * DEG
         self.fuel_air_ratio_cmd_beyond_limit = not (0.1 <= out.fuel_air_ratio_unconstrained <= 1.1)
         self.singular = bool(out.flags & _SINGULAR)
+
+    def refresh_outputs(self) -> None:
+        """Direct feedthrough: the outputs at the current inputs and internal state, the state
+        (warm start, observer, filter) left as it was."""
+        if self._ctrl is None:
+            return
+        saved = self._ctrl.get_state()
+        self._evaluate(None)
+        self._ctrl.set_state(saved)
 
     def initialize(self) -> None:
         self._offset = None

@@ -224,6 +224,13 @@ class HsvLqrController(HsvSlave):
         self.angle_error_integral_rad_sec = float(self.init_angle_error_integral_rad_sec)
         self._evaluate(self._measured())
 
+    FEEDTHROUGH = True
+
+    def refresh_outputs(self) -> None:
+        """Direct feedthrough: the commands at the current inputs and integrator state."""
+        if self._ctrl is not None:
+            self._evaluate(self._measured())
+
     def step(self, current_time: float, step_size: float) -> bool:
         x = self._measured()
         args, kw = self._refs()

@@ -193,6 +193,13 @@ class HsvZeroDynamicsController(HsvSlave):
         self.law_status = 0
         self._evaluate(initial=True)
 
+    FEEDTHROUGH = True
+
+    def refresh_outputs(self) -> None:
+        """Direct feedthrough: the law's inputs at the current measurements (it has no state)."""
+        self._ensure_cdm()
+        self._evaluate(initial=False)
+
     def step(self, current_time: float, step_size: float) -> bool:
         self._ensure_cdm()
         self._evaluate(initial=False)

@@ -232,6 +232,10 @@ class HsvSlave(Fmi2Slave):
     #: writes them with one slice assignment, and a getReal of them is a slice (their value
     #: references in this order) or one itemgetter call.  Declare them in value-reference order.
     REAL_BLOCK: ClassVar[tuple[str, ...]] = ()
+    #: outputs that depend directly on inputs (a controller): after an input is set in the step
+    #: phase, a get of any variable first calls refresh_outputs (FMI 2.0 direct feedthrough:
+    #: the output must reflect the input without a doStep)
+    FEEDTHROUGH: ClassVar[bool] = False
     author = "hsv-cosim"
     license = "MIT"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
@@ -290,6 +294,9 @@ class HsvSlave(Fmi2Slave):
         self._real_setters = _NO_FAST_SETTERS
         self._last_real_vrs: list | None = None
         self._last_real_getter: Callable[[Any], list] | None = None
+        #: FEEDTHROUGH slaves: an input (or a tunable parameter) was set since the outputs were
+        #: computed; the next get refreshes them (refresh_outputs)
+        self._outputs_stale = False
         if self.resources:
             for msg in shared_package_mismatches(self.resources):
                 self.log_warning(msg)
@@ -305,6 +312,11 @@ class HsvSlave(Fmi2Slave):
 
     def on_state_restored(self) -> None:
         """Rebuild objects derived from the parameters after :meth:`_set_fmu_state` (optional)."""
+
+    def refresh_outputs(self) -> None:
+        """FEEDTHROUGH slaves: recompute the outputs from the current inputs and internal state
+        without advancing or changing that state (an input was set after the last step; the
+        host reads an output that depends on it directly).  Default: nothing."""
 
     def on_tunable_changed(self, names: list[str]) -> None:
         """Tunable parameters ``names`` were set between steps (optional; raise to refuse)."""
@@ -352,6 +364,7 @@ class HsvSlave(Fmi2Slave):
             if self.step(current_time, step_size):
                 clock.t_end_s = current_time + step_size
                 clock.steps += 1
+                self._outputs_stale = False
                 return True
             return False
         except BaseException:
@@ -429,6 +442,9 @@ class HsvSlave(Fmi2Slave):
         try:
             if self._init_pending and self._phase is _INITIALIZATION:
                 self._initialize_now()  # an initial unknown read in initialization mode
+            elif self._outputs_stale:
+                self._outputs_stale = False
+                self.refresh_outputs()  # direct feedthrough: inputs set since the last step
             return self._getter(type_name, vrs)(self)
         except BaseException:
             _restore_pythonfmu_references(self)
@@ -444,7 +460,9 @@ class HsvSlave(Fmi2Slave):
                 setattr(self, name, value)
             if self._phase is not _STEP:
                 self._init_pending = True
-            elif self._tunable_vrs and not self._tunable_vrs.isdisjoint(vrs):
+                return
+            self._outputs_stale = self.FEEDTHROUGH
+            if self._tunable_vrs and not self._tunable_vrs.isdisjoint(vrs):
                 self.on_tunable_changed([names[vr] for vr in vrs if vr in self._tunable_vrs])
             elif type_name == "Real" and len(self._real_setters_step) < _GETTER_CACHE_MAX:
                 # inputs only, in the step phase: set_real takes the fast path from now on
@@ -471,7 +489,7 @@ class HsvSlave(Fmi2Slave):
             g = self._real_getters.get(tuple(vrs))
             if g is not None:
                 self._last_real_vrs, self._last_real_getter = list(vrs), g
-        if g is None or (self._init_pending and self._phase is _INITIALIZATION):
+        if g is None or self._outputs_stale or (self._init_pending and self._phase is _INITIALIZATION):
             return self._get("Real", vrs)
         try:
             return g(self)  # built and checked by _get; a subclass property might still raise
@@ -498,6 +516,7 @@ class HsvSlave(Fmi2Slave):
         try:
             for name, value in zip(names, values):
                 setattr(self, name, value)
+            self._outputs_stale = self.FEEDTHROUGH
         except BaseException:
             _restore_pythonfmu_references(self)
             raise
@@ -519,6 +538,7 @@ class HsvSlave(Fmi2Slave):
                 "format": STATE_FORMAT,
                 "phase": self._phase.value,
                 "init_pending": self._init_pending,
+                "outputs_stale": self._outputs_stale,
                 "clock": self._clock.to_dict(),
                 "variables": {s.name: to_jsonable(getattr(self, s.name)) for s in self.VARIABLES},
                 "internal": {a: to_jsonable(getattr(self, a)) for a in self.STATE_ATTRIBUTES},
@@ -541,6 +561,7 @@ class HsvSlave(Fmi2Slave):
                 setattr(self, a, from_jsonable(state["internal"][a]))
             self._phase = Phase(state["phase"])
             self._init_pending = bool(state["init_pending"])
+            self._outputs_stale = bool(state.get("outputs_stale", False))
             if self._phase is Phase.STEP:
                 self._settable, self._real_setters = self._settable_after, self._real_setters_step
             else:

@@ -254,3 +254,43 @@ def test_limit_aware_settings_out_of_range_fail_initialization_with_the_name(ope
         h.initialize(**{name: value}, **ins)
     assert any(fragment in m[2] for m in h.messages), h.messages
     h.close()
+
+
+@pytest.mark.parametrize("limit_aware", [True, False])
+def test_direct_feedthrough_without_a_step_and_without_a_trace(open_fmu, truth_trim, limit_aware):
+    """FMI 2.0 direct feedthrough: after setReal of a command, getReal of the elevator command
+    gives the new value without a doStep (a host that evaluates outputs between steps gets no
+    stale command); the peek leaves no trace: the next step is bit for bit the one of a run that
+    did not look."""
+    ins = _inputs(truth_trim, float(truth_trim[1].mach))
+    a = open_fmu(IMC).initialize(limit_aware=limit_aware, **ins)
+    b = open_fmu(IMC).initialize(limit_aware=limit_aware, **ins)
+    for h in (a, b):
+        h.step(0.01)
+    before = a.get("elevator_cmd_rad")
+    # a measured input: the law answers at once (a changed mach_ref would not move the
+    # limit-aware law's commands before a step: its reference filter has to integrate first)
+    a.set(alpha_rad=ins["alpha_rad"] + 1e-3)
+    b.set(alpha_rad=ins["alpha_rad"] + 1e-3)
+    peeked = a.get("elevator_cmd_rad")
+    assert peeked != before  # the new command, no doStep
+    # the library's law at the new inputs and the state after the step
+    moved = dict(ins, alpha_rad=ins["alpha_rad"] + 1e-3)
+    if limit_aware:
+        lib = build_controller()
+        lib.initialize(_measurement(ins))
+        lib.advance(_measurement(ins), ins["mach_ref"], 0.0, 0.01)
+        expected = lib.output(_measurement(moved), ins["mach_ref"], 0.0).law.elevator_cmd_rad
+    else:
+        lib = ImcController(variant="exact")
+        lib.evaluate(ins["mach"], 0.0, ins["alpha_rad"], 0.0, ins["altitude_m"],
+                     (ins["eta1_m"], ins["eta2_m"], ins["eta3_m"]), ins["mach_ref"], 0.0, ins["fuel_air_ratio"])
+        expected = lib.evaluate(ins["mach"], 0.0, moved["alpha_rad"], 0.0, ins["altitude_m"],
+                                (ins["eta1_m"], ins["eta2_m"], ins["eta3_m"]), ins["mach_ref"], 0.0,
+                                ins["fuel_air_ratio"]).elevator_cmd_rad
+    assert peeked == pytest.approx(expected, abs=1e-12)
+    for h in (a, b):
+        h.step(0.01)
+    assert a.real_outputs().tobytes() == b.real_outputs().tobytes()
+    a.close()
+    b.close()

@@ -131,6 +131,24 @@ def test_raw_commands_and_beyond_limit_flags(open_fmu, designs):
     h.close()
 
 
+def test_direct_feedthrough_without_a_step(open_fmu, designs):
+    """After setReal of a measured input the commands follow without a doStep (FMI 2.0 direct
+    feedthrough); the next step is the one of a run that did not look."""
+    d = designs["v_alpha"]
+    ins = _inputs(d.trim)
+    moved = _inputs(d.trim, dalpha=1e-3)
+    a, b = open_fmu(LQR).initialize(**ins), open_fmu(LQR).initialize(**ins)
+    before = a.get("elevator_cmd_rad")
+    for h in (a, b):
+        h.set(**moved)
+    assert a.get("elevator_cmd_rad") != before
+    for h in (a, b):
+        h.step(0.01)
+    assert a.real_outputs().tobytes() == b.real_outputs().tobytes()
+    a.close()
+    b.close()
+
+
 def test_controller_json_is_used_as_is(open_fmu, designs):
     law = designs["v_gamma"].controller().to_dict()
     law["gain"] = (np.array(law["gain"]) * 0.5).tolist()
