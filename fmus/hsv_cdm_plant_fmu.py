@@ -39,6 +39,11 @@ from hsv_fmu_support.plant import PlantSlave, plant_variables
 from hsv_fmu_support.table import real
 
 
+#: the CDM's trim inputs (elevator_rad, fuel_air_ratio) at the default initial condition (M 8.89,
+#: 104,007 ft, level; hsv_components.cdm.trim_cdm), bit for bit (a test checks them)
+TRIM_INPUTS_AT_DEFAULT = (0.1950596253882765, 0.9532531243417034)
+
+
 class HsvCdmPlant(PlantSlave):
     """CDM plant FMU (see the module docstring)."""
 
@@ -48,7 +53,7 @@ class HsvCdmPlant(PlantSlave):
                    " on t+h; leaving the envelope gives fmi2Discard with the state kept")
     VARIABLES = plant_variables("control design model", real(
         "choking_ratio", "output", "combustor thermal-choking ratio [-]: always NaN, the CDM has"
-        " no combustor model (kept for the plant interface)"))
+        " no combustor model (kept for the plant interface)"), input_start=TRIM_INPUTS_AT_DEFAULT)
 
     def build_model(self, params):
         from hsv_components.cdm_fit import fitted_cdm_model

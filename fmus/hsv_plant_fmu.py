@@ -37,6 +37,12 @@ from hsv_fmu_support.plant import PlantSlave, plant_variables
 from hsv_fmu_support.table import INPUTS, PARAMETERS, real
 
 
+#: the truth model's trim inputs (elevator_rad, fuel_air_ratio) at the default initial condition
+#: (M 8.89, 104,007 ft, level; hsv_components.trim.trim), bit for bit (a test checks them): the
+#: inputs' start values, so that the plant alone holds its trim
+TRIM_INPUTS_AT_DEFAULT = (0.18596932466799002, 0.74825713371806)
+
+
 class HsvTruthModelPlant(PlantSlave):
     """Truth-model plant FMU (see the module docstring)."""
 
@@ -47,7 +53,7 @@ class HsvTruthModelPlant(PlantSlave):
     VARIABLES = plant_variables("truth model", real(
         "choking_ratio", "output", "combustor thermal-choking ratio Tt3/Tt* [-] (the step is"
         " refused at 1, stop_code 3), with the inputs held over the last doStep", min=0.0, max=1.0,
-        initial_depends_on=(PARAMETERS, INPUTS)))
+        initial_depends_on=(PARAMETERS, INPUTS)), input_start=TRIM_INPUTS_AT_DEFAULT)
 
     def build_model(self, params):
         from hsv_components.truth_model import TruthModel

@@ -101,8 +101,12 @@ _PITCH_ANGLE, _ALPHA = int(StateIndex.PITCH_ANGLE), int(StateIndex.ALPHA)
 _LOAD_INITIAL_DEPS = (PARAMETERS, INPUTS)
 
 
-def plant_variables(model_kind: str, choking: VarSpec) -> tuple[VarSpec, ...]:
-    """The plant interface table (both plants; ``choking`` is the model's choking_ratio entry)."""
+def plant_variables(model_kind: str, choking: VarSpec,
+                    input_start: tuple[float, float] = (0.0, 0.5)) -> tuple[VarSpec, ...]:
+    """The plant interface table (both plants; ``choking`` is the model's choking_ratio entry;
+    ``input_start``: the start values of the inputs, the plant's trim inputs at its default
+    initial condition, so that the plant alone holds its trim, e.g. under
+    ``fmpy.simulate_fmu``)."""
     p = default_parameters()
     de_lo, de_hi = p.elevator_range_rad
     phi_lo, phi_hi = p.fuel_air_ratio_range
@@ -116,10 +120,12 @@ def plant_variables(model_kind: str, choking: VarSpec) -> tuple[VarSpec, ...]:
         # ---- inputs
         real("elevator_rad", "input", "elevator deflection delta_e [rad], trailing edge down"
              " positive (nose-down moment); held over each doStep; outside the Table 2.1 limits"
-             " the step is refused (stop_code 2)", start=0.0, min=de_lo, max=de_hi),
+             " the step is refused (stop_code 2); start: the trim input at the default initial"
+             " condition", start=float(input_start[0]), min=de_lo, max=de_hi),
         real("fuel_air_ratio", "input", "fuel-to-air equivalence ratio phi [-]; held over each"
-             " doStep; outside the Table 2.1 limits the step is refused (stop_code 2)",
-             start=0.5, min=phi_lo, max=phi_hi),
+             " doStep; outside the Table 2.1 limits the step is refused (stop_code 2); start: the"
+             " trim input at the default initial condition", start=float(input_start[1]),
+             min=phi_lo, max=phi_hi),
     ]
     # ---- outputs: the state
     for name in STATE_NAMES:

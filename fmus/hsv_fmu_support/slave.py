@@ -453,15 +453,18 @@ class HsvSlave(Fmi2Slave):
     def _set(self, type_name: str, vrs, values) -> None:
         try:
             names = self._settable[type_name]
+            changed = False
             for vr, value in zip(vrs, values):
                 name = names.get(vr)
                 if name is None:
                     raise ValueError(self._not_settable(type_name, vr))
+                changed = changed or getattr(self, name) != value
                 setattr(self, name, value)
             if self._phase is not _STEP:
                 self._init_pending = True
                 return
-            self._outputs_stale = self.FEEDTHROUGH
+            if changed and self.FEEDTHROUGH:
+                self._outputs_stale = True  # an unchanged input leaves the outputs valid
             if self._tunable_vrs and not self._tunable_vrs.isdisjoint(vrs):
                 self.on_tunable_changed([names[vr] for vr in vrs if vr in self._tunable_vrs])
             elif type_name == "Real" and len(self._real_setters_step) < _GETTER_CACHE_MAX:
@@ -514,9 +517,14 @@ class HsvSlave(Fmi2Slave):
             self._set("Real", vrs, values)
             return
         try:
-            for name, value in zip(names, values):
-                setattr(self, name, value)
-            self._outputs_stale = self.FEEDTHROUGH
+            if self.FEEDTHROUGH:
+                for name, value in zip(names, values):
+                    if getattr(self, name) != value:  # an unchanged input leaves the outputs valid
+                        self._outputs_stale = True
+                    setattr(self, name, value)
+            else:
+                for name, value in zip(names, values):
+                    setattr(self, name, value)
         except BaseException:
             _restore_pythonfmu_references(self)
             raise

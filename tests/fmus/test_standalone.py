@@ -67,3 +67,24 @@ def test_fmus_run_from_their_own_resources_in_a_clean_process(fmu_paths, open_fm
         here = np.array([h.get(n) for n in STATE_NAMES])
         there = np.array([res["outputs"][name][n] for n in STATE_NAMES])
         assert np.allclose(there, here, rtol=1e-12, atol=1e-15), name
+
+
+@pytest.mark.parametrize("name", [PLANT, CDM_PLANT])
+def test_input_start_values_are_the_default_trim_and_the_plant_alone_holds_it(fmu_paths, open_fmu, name):
+    """Issue 11: the inputs' start values are the plant's trim inputs at its default initial
+    condition (bit for bit), so ``fmpy.simulate_fmu`` of the plant alone, with nothing
+    connected, holds the trim over its DefaultExperiment (0..10 s) instead of leaving the
+    envelope (the short period is unstable, +3.3 1/s: the round-off of the trim grows to
+    ~3e-4 rad of alpha in 10 s)."""
+    from fmpy import read_model_description, simulate_fmu
+    md = read_model_description(str(fmu_paths[name]))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "input"}
+    h = open_fmu(name).initialize()
+    assert start["elevator_rad"] == h.get("trim_elevator_rad")
+    assert start["fuel_air_ratio"] == h.get("trim_fuel_air_ratio")
+    h.close()
+    res = simulate_fmu(str(fmu_paths[name]), output=["alpha_rad", "mach", "in_envelope"])
+    assert res["time"][-1] == pytest.approx(float(md.defaultExperiment.stopTime))
+    assert np.all(res["in_envelope"])
+    assert np.max(np.abs(res["alpha_rad"] - res["alpha_rad"][0])) < 1e-3
+    assert np.max(np.abs(res["mach"] - 8.89)) < 1e-4
