@@ -48,10 +48,13 @@ class HsvActuator(HsvSlave):
         real("fuel_air_ratio_cmd", "input", "fuel-to-air ratio command [-]; limited to"
              " [fuel_air_ratio_min, fuel_air_ratio_max] (fuel_air_ratio_position_saturated)",
              start=0.5),
-        real("elevator_rad", "output", "elevator position [rad]", min=_DE.position_min,
-             max=_DE.position_max),
-        real("fuel_air_ratio", "output", "fuel-to-air ratio position [-]", min=_PHI.position_min,
-             max=_PHI.position_max),
+        # no declared min/max: the positions stay inside [elevator_min_rad, elevator_max_rad] and
+        # [fuel_air_ratio_min, fuel_air_ratio_max], parameters (Table 2.1 by default) that a
+        # model description cannot tie a range to
+        real("elevator_rad", "output", "elevator position [rad], inside [elevator_min_rad,"
+             " elevator_max_rad]"),
+        real("fuel_air_ratio", "output", "fuel-to-air ratio position [-], inside"
+             " [fuel_air_ratio_min, fuel_air_ratio_max]"),
         real("elevator_rate_rad_s", "output", "elevator rate [rad/s] at the end of the step with the"
              " held command", initial_depends_on=_INIT_DEPS),
         real("fuel_air_ratio_rate_1_s", "output", "fuel-to-air ratio rate [1/s] at the end of the"

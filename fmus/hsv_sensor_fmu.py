@@ -82,7 +82,7 @@ def _table():
                 " the same noise sequence", start=0),
         real("noise_sample_interval_s", "parameter", "hold time T of the noise samples [s], > 0;"
              " sample k holds on [k T, (k + 1) T)", start=DEFAULT_NOISE_SAMPLE_INTERVAL_S,
-             min=0.0),
+             min=1e-6),  # the declared range excludes the 0 the sensor refuses
     ]
     return tuple(inputs + outputs + params)
 

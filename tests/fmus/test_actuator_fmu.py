@@ -121,3 +121,18 @@ def test_a_step_past_the_declared_stop_time_is_refused(open_fmu):
     with pytest.raises(FMICallException):
         a.step(0.01)
     assert "after the stop time 0.3 s" in a.text()
+
+
+def test_declared_ranges_are_true_with_a_wider_travel(open_fmu, model_descriptions):
+    """The travel is a parameter: the positions declare no min/max that a wider travel would
+    break (issue 11: an elevator at 0.4 rad against a declared max of 0.2618)."""
+    md = model_descriptions[ACTUATOR]
+    for name in ("elevator_rad", "fuel_air_ratio"):
+        v = next(v for v in md.modelVariables if v.name == name)
+        assert v.min is None and v.max is None, name
+    h = open_fmu(ACTUATOR).initialize(elevator_max_rad=0.4, elevator_min_rad=-0.4)
+    h.set(elevator_cmd_rad=0.4)
+    for _ in range(100):
+        h.step(0.01)
+    assert h.get("elevator_rad") == pytest.approx(0.4, abs=1e-6)
+    h.close()

@@ -247,3 +247,8 @@ def test_in_the_loop_noise_changes_the_run_reproducibly(fmu_paths):
         finally:
             m.terminate()
     assert runs[0] == runs[1] and runs[0] != runs[2]
+
+
+def test_the_declared_sample_interval_range_excludes_zero(model_descriptions):
+    v = next(v for v in model_descriptions[SENSOR].modelVariables if v.name == "noise_sample_interval_s")
+    assert float(v.min) > 0.0
