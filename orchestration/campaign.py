@@ -914,6 +914,7 @@ def _fmu_tables(sc: Scenario, fmu_dir: Path | None) -> tuple[dict, dict, dict[st
     from fmpy import read_model_description
 
     from .run import _fmu_paths
+    from .scenario import variable_table
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
     paths = _fmu_paths(sc, fmu_dir)
@@ -923,7 +924,7 @@ def _fmu_tables(sc: Scenario, fmu_dir: Path | None) -> tuple[dict, dict, dict[st
         if not path.is_file():
             raise ScenarioError("campaign", [f"components.{name}.fmu={comp.fmu!r}: no such file"])
         md = read_model_description(str(path))
-        variables[name] = {v.name: (v.causality, v.type) for v in md.modelVariables}
+        variables[name] = variable_table(md)  # (causality, type, variability, feedthrough)
         ranges[name] = {v.name: (float(v.min) if v.min is not None else None,
                                  float(v.max) if v.max is not None else None)
                         for v in md.modelVariables if v.type == "Real"}
@@ -960,8 +961,8 @@ def _needed_columns(sc: Scenario, variables: dict) -> tuple[tuple[str, ...], tup
     metric_cols = list(loop) + ([f"{ctrl}.alpha_ref_rad"] if ctrl else [])
     want = []
     if not sc.outputs.variables:
-        want = [f"{n}.{v}" for n, table in variables.items() for v, (causality, typ) in table.items()
-                if causality == "output" and typ in ("Real", "Integer", "Boolean")]
+        want = [f"{n}.{v}" for n, table in variables.items() for v, info in table.items()
+                if info[0] == "output" and info[1] in ("Real", "Integer", "Boolean")]
     for v in [v for c in camp.criteria for v in c.variables()] + history + metric_cols:
         inst, var = v.split(".", 1)
         if var in variables.get(inst, {}) and v not in want:

@@ -286,34 +286,48 @@ def cmd_build_fmus(args) -> int:
 
 def cmd_run(args) -> int:
     from pathlib import Path
-    from orchestration.run import check_initial_conditions, run_scenario
-    from orchestration.scenario import load_scenario
-    check_initial_conditions(load_scenario(args.scenario)[0], args.scenario)  # before any FMU is built
-    res = run_scenario(args.scenario, Path(args.output), fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,
-                       progress=not args.quiet)
+    from orchestration.master import RunStopped
+    from orchestration.run import run_scenario, validate_scenario
+    fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
+    validate_scenario(args.scenario, fmu_dir)  # every problem at once, before anything runs
+    try:
+        res = run_scenario(args.scenario, Path(args.output), fmu_dir=fmu_dir, progress=not args.quiet)
+    except RunStopped as exc:  # initialization failed (recorded in the metadata)
+        print(f"STOPPED: {exc.reason}")
+        print(f"  nothing was run; the reason is in {Path(args.output) / 'metadata.json'}")
+        return 3
+    except (ValueError, KeyboardInterrupt):
+        raise  # main() reports a set-up problem (exit 2) or an interrupt (130)
+    except Exception as exc:  # an internal error: recorded with its traceback, one line here
+        print(f"hsv-cosim run: internal error: {type(exc).__name__}: {exc} (the traceback is in "
+              f"{Path(args.output) / 'metadata.json'}; the rows computed are kept)", file=sys.stderr)
+        return 1
     st = res.statistics
-    print(f"{'completed' if res.completed else 'STOPPED'}: {res.stop_reason}")
+    print(f"{'completed' if res.completed else 'INTERRUPTED' if res.interrupted else 'STOPPED'}: {res.stop_reason}")
     print(f"  {st['accepted_steps']} accepted, {st['rejected_steps']} rejected steps; h in "
           f"[{st['smallest_step_s']}, {st['largest_step_s']}] s; wall {st['wall_time_s']:.2f} s "
           f"(master {st['master_time_s']:.2f} s); results in {res.out_dir}")
+    for p in res.problems:
+        print(f"  not written: {p}")
     from orchestration.limits_report import limits_lines
     for line in limits_lines(res.metadata.get("limits", {})):
         print(f"  {line}")
-    return 0 if res.completed else 3
+    if res.interrupted:
+        print(f"hsv-cosim run: interrupted by the user; the rows computed are in {res.out_dir}", file=sys.stderr)
+        return 130
+    return 0 if res.completed and not res.problems else 3
 
 
 def cmd_validate(args) -> int:
-    from orchestration.run import check_initial_conditions
-    from orchestration.scenario import load_scenario
-    sc, digest = load_scenario(args.scenario)
-    check_initial_conditions(sc, args.scenario)
-    if args.with_fmus:
-        from orchestration.run import build_master
-        build_master(sc, args.scenario).terminate()
-        if sc.campaign is not None:  # dispersions and criteria against the FMUs, case 0 built
-            from orchestration.campaign import prepare
-            prepare(args.scenario)
-    print(f"{args.scenario}: valid ({len(sc.components)} components, {len(sc.connections)} connections, "
+    from pathlib import Path
+    from orchestration.run import validate_scenario
+    fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
+    sc, digest = validate_scenario(args.scenario, fmu_dir, schema_only=args.schema_only)
+    if sc.campaign is not None and not args.schema_only:  # dispersions and criteria against the FMUs
+        from orchestration.campaign import prepare
+        prepare(args.scenario, fmu_dir=fmu_dir)
+    what = "schema only" if args.schema_only else "against the FMUs' model descriptions"
+    print(f"{args.scenario}: valid ({what}; {len(sc.components)} components, {len(sc.connections)} connections, "
           f"{len(sc.events)} events; sha256 {digest[:16]})")
     return 0
 
@@ -355,24 +369,39 @@ def cmd_plot(args) -> int:
 
 def cmd_compare(args) -> int:
     from pathlib import Path
-    from orchestration.results import comparison_table, load_results
-    a, _ = load_results(Path(args.run_a))
-    b, _ = load_results(Path(args.run_b))
-    rows = comparison_table(a, b)
-    if args.json:
-        print(json.dumps(rows, indent=2))
-        return 0 if rows else 3
+    from orchestration.results import comparison_report, load_results
+    a, meta_a = load_results(Path(args.run_a))
+    b, meta_b = load_results(Path(args.run_b))
+    rep = comparison_report(a, meta_a, b, meta_b)
+    rows, ra, rb, rc = rep["columns"], *(rep["time_range_s"][k] for k in ("a", "b", "common"))
+
+    def span(r):
+        return "no rows" if r is None else f"[{r[0]:.9g}, {r[1]:.9g}] s"
+
+    status = 0
     if not rows:
-        print(f"hsv-cosim compare: no common column on a common time range "
-              f"({args.run_a}: {sorted(set(a) - {'time_s'})[:5]}..., {args.run_b}: {sorted(set(b) - {'time_s'})[:5]}...)",
-              file=sys.stderr)
-        return 3
-    print(f"largest |{args.run_a} - {args.run_b}| per common column ({len(rows)} columns, on the first's times)")
-    width = max(len(r["column"]) for r in rows)
-    for r in rows:
-        extra = f"  = {r['max_abs_diff_thesis_units']:.4g} {r['thesis_unit']}" if r["thesis_unit"] else ""
-        print(f"  {r['column']:{width}s}  {r['max_abs_diff']:12.4e}  at t = {r['at_time_s']:.6g} s{extra}")
-    return 0
+        print(f"hsv-cosim compare: no common column on a common time range ({args.run_a}: {span(ra)}, "
+              f"{sorted(set(a) - {'time_s'})[:5]}...; {args.run_b}: {span(rb)}, "
+              f"{sorted(set(b) - {'time_s'})[:5]}...)", file=sys.stderr)
+        status = 3
+    elif rep["ranges_differ"]:
+        print(f"hsv-cosim compare: the time ranges differ: {args.run_a} {span(ra)}, {args.run_b} {span(rb)}; "
+              f"compared on the common range {span(rc)} only", file=sys.stderr)
+        for key, run in (("a", args.run_a), ("b", args.run_b)):
+            if rep["completed"][key] is False:
+                print(f"  {run} did not complete: {rep['stop_reason'][key]}", file=sys.stderr)
+        status = 3
+    if args.json:
+        print(json.dumps(rep, indent=2))
+        return status
+    if rows:
+        print(f"largest |{args.run_a} - {args.run_b}| per common column ({len(rows)} columns, on the first's "
+              f"times in {span(rc)})")
+        width = max(len(r["column"]) for r in rows)
+        for r in rows:
+            extra = f"  = {r['max_abs_diff_thesis_units']:.4g} {r['thesis_unit']}" if r["thesis_unit"] else ""
+            print(f"  {r['column']:{width}s}  {r['max_abs_diff']:12.4e}  at t = {r['at_time_s']:.6g} s{extra}")
+    return status
 
 
 def cmd_reference(args) -> int:
@@ -381,6 +410,9 @@ def cmd_reference(args) -> int:
     from orchestration.scenario import load_scenario
     check_initial_conditions(load_scenario(args.scenario)[0], args.scenario)
     res = run_reference(args.scenario, Path(args.output), method=args.method)
+    if res.interrupted:
+        print(f"hsv-cosim reference: {res.stop_reason}; the metadata is in {res.out_dir}", file=sys.stderr)
+        return 130
     ref_meta = res.metadata["reference"]
     print(f"{'completed' if res.completed else 'STOPPED'}: {res.stop_reason}")
     print(f"  reference ({ref_meta['method']}, rtol {ref_meta['rtol']:g}): {ref_meta['rhs_evaluations']} "
@@ -473,9 +505,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmu-dir", default=None, help="where the FMUs are built and cached")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_run)
-    p = sub.add_parser("validate", help="validate a scenario file (and, with --with-fmus, against the FMUs)")
+    p = sub.add_parser("validate", help="validate a scenario file: the schema, the plants' initial conditions and"
+                       " (unless --schema-only) the FMUs' model descriptions (built-in FMUs built if needed)")
     p.add_argument("scenario")
-    p.add_argument("--with-fmus", action="store_true")
+    p.add_argument("--schema-only", action="store_true",
+                   help="skip the check against the FMUs (no FMU is built or read)")
+    p.add_argument("--with-fmus", action="store_true", help=argparse.SUPPRESS)  # the default now; kept for scripts
+    p.add_argument("--fmu-dir", default=None, help="where the FMUs are built and cached")
     p.set_defaults(func=cmd_validate)
     p = sub.add_parser("reference-thesis",
                        help="the thesis's Mach-tracking scenario as one ODE (the reference), with plots")
@@ -536,19 +572,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command.  Exit status: 0 done; 2 a mistake of the user (the scenario, a model
+    condition, an output folder that cannot be written, a folder that is not a run folder), one
+    line per problem naming the file, the key, the value and what is allowed; 3 a run or a
+    comparison that did not reach its end (the reason is printed and recorded); 130 Ctrl-C."""
     args = build_parser().parse_args(argv)
+    from orchestration.master import MasterError
+    from orchestration.results import OutputFolderError, RunFolderError
+    from orchestration.scenario import ScenarioError
     try:
         return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print(f"hsv-cosim {args.command}: interrupted by the user (Ctrl-C)", file=sys.stderr)
+        return 130
     except HsvError as exc:
         print(f"hsv-cosim {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except ValueError as exc:  # ScenarioError, MasterError-like configuration problems
-        from orchestration.master import MasterError
-        from orchestration.scenario import ScenarioError
-        if isinstance(exc, (ScenarioError, MasterError)):
-            print(f"hsv-cosim {args.command}: {exc}", file=sys.stderr)
-            return 2
-        raise
+    except ScenarioError as exc:
+        for line in exc.lines():
+            print(f"hsv-cosim {args.command}: {line}", file=sys.stderr)
+        return 2
+    except (MasterError, OutputFolderError, RunFolderError) as exc:
+        print(f"hsv-cosim {args.command}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

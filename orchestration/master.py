@@ -32,7 +32,12 @@ Steps land exactly on the stop points (events, output times, the stop time): tim
 integer number of ticks (:data:`~orchestration.step_control.TICK_S`).  After an event the
 variable modes restart at ``h_initial_s`` (:meth:`Master.run`).
 
-Error norm: the weighted RMS over the monitored variables of e_i / (atol_i + rtol_i |y_i|),
+Error norm: the weighted RMS over the monitored variables of e_i / (atol_i + rtol_i |y_i|).
+The monitored variables are ``MasterOptions.monitored``; by default the connection sources that
+do not depend directly on an input of their FMU, of FMUs that no such output drives (the plant's
+outputs; not the actuators' positions, driven by the controller's commands, nor the commands or a
+sensor's measurements, which jump at events, noise samples and limits;
+:func:`~orchestration.step_control.default_monitored` gives the rule and why).  The weights come
 with ``step_control.rtol``/``atol`` for every variable unless ``MasterOptions.tolerances``
 names its own (``{"plant.alpha_rad": (rtol, atol)}``, either may be None = the default): M is
 of order 10 and dimensionless, gamma and alpha are a few hundredths of a radian, so one atol
@@ -67,7 +72,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
 
-from .step_control import StepControlParams, StepController, to_seconds, to_ticks, weighted_rms
+from .step_control import StepControlParams, StepController, default_monitored, to_seconds, to_ticks, weighted_rms
 
 _OK, _WARNING, _DISCARD = 0, 1, 2
 _perf = time.perf_counter
@@ -418,8 +423,8 @@ class MasterOptions:
     exchange: str = "gauss_seidel"  # | "jacobi"
     fixed_step_s: float = 0.01
     step_control: StepControlParams = field(default_factory=StepControlParams)
-    #: monitored coupling variables "instance.variable" for the error estimate (default: all
-    #: connection sources)
+    #: monitored coupling variables "instance.variable" for the error estimate (default:
+    #: :func:`~orchestration.step_control.default_monitored`)
     monitored: tuple[str, ...] = ()
     #: per-variable tolerances "instance.variable" -> (rtol, atol); None keeps the default of
     #: ``step_control``; a name must be monitored (or, in variable_no_rollback mode, a
@@ -497,7 +502,9 @@ class Master:
         self._initialized = False
         self._check()
         self.order = self._exchange_order()
-        mon = self.options.monitored or tuple(sorted({f"{c.source}.{c.source_var}" for c in self.connections}))
+        mon = self.options.monitored or tuple(default_monitored(
+            [(f"{c.source}.{c.source_var}", f"{c.target}.{c.target_var}") for c in self.connections],
+            self._feeds_through))
         parsed_mon = []
         for m in mon:
             inst, _, var = m.partition(".")
@@ -534,6 +541,18 @@ class Master:
             inst.no_set_state_prior = 0 if self.options.mode == "variable" else 1
         self.controller = StepController(self.options.step_control)
         self._mon_rtol, self._mon_atol = self._tolerances(list(mon), self._defect_names())
+
+    def _feeds_through(self, ref: str) -> bool:
+        """Whether the output ``"instance.output"`` depends directly on an input of its FMU
+        (ModelStructure; an output without declared dependencies depends on every input)."""
+        inst, _, var = ref.partition(".")
+        fmu = self.instances[inst]
+        has_inputs = any(v.causality == "input" for v in fmu.md.modelVariables)
+        for unknown in fmu.md.outputs:
+            if unknown.variable.name == var:
+                deps = unknown.dependencies
+                return has_inputs if deps is None else any(d.causality == "input" for d in deps)
+        return has_inputs  # not listed in <Outputs>: assume the worst
 
     def _defect_names(self) -> list[str]:
         return [f"{c.source}.{c.source_var}" for n in self.order for c in self.connections if c.target == n]
@@ -634,25 +653,28 @@ class Master:
             if name not in self.instances:
                 raise MasterError(f"start values for an unknown component {name!r}")
         for name, inst in self.instances.items():
-            inst.slave.setupExperiment(startTime=self.start_time_s, stopTime=stop_time_s)
-            for var, val in start_values.get(name, {}).items():
-                inst.set_value(var, val)
-            inst.slave.enterInitializationMode()
+            try:
+                inst.slave.setupExperiment(startTime=self.start_time_s, stopTime=stop_time_s)
+                for var, val in start_values.get(name, {}).items():
+                    inst.set_value(var, val)
+                inst.slave.enterInitializationMode()
+            except FMICallException as exc:  # e.g. a parameter value the FMU refuses
+                raise RunStopped(f"{name}: initialization failed: {exc}; {inst.last_message()}") from None
         done: set[str] = set()
         by_target: dict[str, list[Connection]] = {n: [] for n in self.instances}
         for c in self.connections:
             by_target[c.target].append(c)
         for name in self.order:
             inst = self.instances[name]
-            for sn, sv, tn, tv in initial_links:
-                if tn == name and sn in done:
-                    inst.set_value(tv, self.instances[sn].get_value(sv))
-            # one value at a time, through fmpy: in initialization mode an FMU may compute its
-            # outputs on the first read, so nothing is cached here
-            for c in by_target[name]:
-                if c.source in done:
-                    inst.set_value(c.target_var, self.instances[c.source].get_value(c.source_var))
             try:
+                for sn, sv, tn, tv in initial_links:
+                    if tn == name and sn in done:
+                        inst.set_value(tv, self.instances[sn].get_value(sv))
+                # one value at a time, through fmpy: in initialization mode an FMU may compute its
+                # outputs on the first read, so nothing is cached here
+                for c in by_target[name]:
+                    if c.source in done:
+                        inst.set_value(c.target_var, self.instances[c.source].get_value(c.source_var))
                 inst.slave.exitInitializationMode()
             except FMICallException as exc:
                 raise RunStopped(f"{name}: initialization failed: {exc}; {inst.last_message()}") from None

@@ -7,6 +7,13 @@ instantiates them, initializes the loop (initial links: the plant's trim inputs 
 actuators' initial positions), applies the scenario's events at their exact times, writes the
 results while the run goes and the metadata when it ends -- however it ends.
 
+How a run ends is recorded in ``metadata.json`` (written when the run starts, rewritten when
+it ends): ``completed`` is true only when the stop time was reached; otherwise ``stop_reason``
+says why it stopped -- the FMU's reason (a Discard, an envelope limit), a failed write of the
+results (a full disk), an internal error (with its traceback), or ``interrupted by the user``
+for a Ctrl-C, wherever it lands (in the master, in the result writer, inside an FMU's doStep,
+where fmpy sees only an FMU error).  What was computed is kept in every case.
+
 The actuators start on the trim, but the IMC controller is designed on the CDM, so at the
 truth-model trim its first commands are not the trim inputs (Table 3.1 trim: the offset that
 reconciles them is +0.38 deg of elevator and -0.198 of phi) and a trim hold with the thesis's
@@ -20,21 +27,28 @@ offset that makes its first commands the trim inputs; ``scenarios/trim_hold.toml
 """
 from __future__ import annotations
 
-import json
+import contextlib
 import math
+import os
 import platform
+import signal
+import socket
 import sys
+import threading
 import time
-from dataclasses import dataclass
+import traceback
+from dataclasses import dataclass, field
+from datetime import datetime
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
-from .master import Connection, FmuInstance, Master, MasterError, MasterOptions, RunStopped
+from .master import Connection, FmuInstance, Master, MasterError, MasterOptions, RunStatistics, RunStopped
 from .progress import ProgressBar
-from .results import ResultWriter
-from .scenario import Event, Scenario, ScenarioError, check_against_fmus, load_scenario
-from .step_control import StepControlParams
+from .results import (NO_STOP_REASON_YET, OutputFolderError, ResultsWriteError, ResultWriter, prepare_output_dir,
+                      remove_stale_results, write_metadata)
+from .scenario import Event, Scenario, ScenarioError, check_against_fmus, load_scenario, variable_table
+from .step_control import StepControlParams, to_ticks
 
 #: scenario component ``fmu`` names -> model identifiers of the project's FMUs
 BUILTIN_MODEL_IDENTIFIERS = {
@@ -65,6 +79,10 @@ class RunResult:
     stop_reason: str
     statistics: dict
     metadata: dict
+    #: stopped by Ctrl-C (``hsv-cosim run`` exits with 130)
+    interrupted: bool = False
+    #: result files that could not be written (a full disk), with the reason
+    problems: list[str] = field(default_factory=list)
 
 
 def _fmu_paths(sc: Scenario, fmu_dir: Path | None) -> dict[str, Path]:
@@ -95,16 +113,75 @@ def _fmu_paths(sc: Scenario, fmu_dir: Path | None) -> dict[str, Path]:
     return paths
 
 
-def _variables_table(inst: FmuInstance) -> dict[str, tuple[str, str]]:
-    return {v.name: (v.causality, v.type) for v in inst.md.modelVariables}
+def component_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> dict[str, tuple[Path, Any]]:
+    """Each component's FMU file and model description (the built-in FMUs built if their
+    sources changed; nothing is instantiated).
+
+    Raises
+    ------
+    ScenarioError
+        Naming each component whose FMU file does not exist or is not a readable FMU.
+    """
+    from fmpy import read_model_description
+    paths = _fmu_paths(sc, fmu_dir)
+    out, probs = {}, []
+    for name, comp in sc.components.items():
+        path = Path(paths.get(comp.fmu) or comp.fmu)
+        if not path.is_file():
+            probs.append(f"components.{name}.fmu={comp.fmu!r}: no such file")
+            continue
+        try:
+            out[name] = (path, read_model_description(str(path), validate=True))
+        except Exception as exc:  # a zip without a valid modelDescription.xml
+            probs.append(f"components.{name}.fmu={comp.fmu!r}: not a readable FMU ({type(exc).__name__}: {exc})")
+    if probs:
+        raise ScenarioError(source, probs)
+    return out
+
+
+def check_scenario_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> dict[str, Path]:
+    """:func:`component_fmus`, then the scenario checked against the model descriptions
+    (:func:`~orchestration.scenario.check_against_fmus`); returns each component's FMU file."""
+    fmus = component_fmus(sc, source, fmu_dir)
+    check_against_fmus(sc, {n: variable_table(md) for n, (_, md) in fmus.items()}, source)
+    return {n: p for n, (p, _) in fmus.items()}
+
+
+def validate_scenario(path: str | Path, fmu_dir: Path | None = None, schema_only: bool = False):
+    """Everything ``hsv-cosim validate`` checks, every problem at once: the schema and the
+    cross-field rules (:func:`~orchestration.scenario.load_scenario`), the FMUs' model
+    descriptions (unless ``schema_only``; the built-in FMUs are built if needed) and the plants'
+    initial conditions (:func:`initial_condition_problems`).  Returns (Scenario, sha256).
+
+    Raises
+    ------
+    ScenarioError
+    """
+    sc, digest = load_scenario(path)
+    probs = []
+    if not schema_only:
+        try:
+            check_scenario_fmus(sc, str(path), fmu_dir)
+        except ScenarioError as exc:
+            probs += exc.problems
+    # a component whose parameters the FMU check refused is not trimmed as well (one mistake, one line)
+    refused = {p.split(".", 2)[1] for p in probs if p.startswith("components.")}
+    probs += [p for p in initial_condition_problems(sc) if p.split(".", 2)[1].split(" ")[0] not in refused]
+    if probs:
+        raise ScenarioError(str(path), probs)
+    return sc, digest
 
 
 class _Events:
-    """The scenario's events as input changes at exact times (set, step, ramp)."""
+    """The scenario's events as input changes at exact times (set, step, ramp).
 
-    def __init__(self, events: list[Event], master: Master):
+    A ``set`` at the start time is a start value (:func:`initialize` applies it before the
+    FMUs initialize) and is not applied again."""
+
+    def __init__(self, events: list[Event], master: Master, start_time_s: float):
         self.master = master
-        self.pending = sorted(events, key=lambda e: e.time_s)
+        self.pending = sorted((e for e in events if not (e.action == "set" and e.time_s <= start_time_s)),
+                              key=lambda e: e.time_s)
         self.ramps: list[tuple[Event, float, float]] = []  # (event, start value, target)
 
     def stop_times(self) -> list[float]:
@@ -150,17 +227,11 @@ def _versions(instances: dict[str, FmuInstance]) -> dict[str, Any]:
     return out
 
 
-def build_master(sc: Scenario, source: str, fmu_dir: Path | None = None) -> Master:
-    """Instantiate the scenario's FMUs, check the scenario against them, make the master."""
-    paths = _fmu_paths(sc, fmu_dir)
+def _instantiate(sc: Scenario, paths: dict[str, Path]) -> Master:
     instances = []
     try:
-        for name, comp in sc.components.items():
-            path = paths.get(comp.fmu) or Path(comp.fmu)
-            if not Path(path).exists():
-                raise ScenarioError(source, [f"components.{name}.fmu={comp.fmu!r}: no such file"])
-            instances.append(FmuInstance(name, str(path)))
-        check_against_fmus(sc, {i.name: _variables_table(i) for i in instances}, source)
+        for name in sc.components:
+            instances.append(FmuInstance(name, str(paths[name])))
         m = sc.master
         options = MasterOptions(mode=m.mode, exchange=m.exchange, fixed_step_s=m.fixed_step_s,
                                 step_control=StepControlParams(
@@ -174,6 +245,11 @@ def build_master(sc: Scenario, source: str, fmu_dir: Path | None = None) -> Mast
         for i in instances:
             i.close()
         raise
+
+
+def build_master(sc: Scenario, source: str, fmu_dir: Path | None = None) -> Master:
+    """Check the scenario against the FMUs' model descriptions, instantiate them, make the master."""
+    return _instantiate(sc, check_scenario_fmus(sc, source, fmu_dir))
 
 
 def initialize(master: Master, sc: Scenario) -> None:
@@ -209,29 +285,36 @@ def initial_condition_problems(sc: Scenario) -> list[str]:
     ``flexible`` and dispersion multipliers, as the plant FMU trims); a condition without a trim
     is reported with the binding limit and the highest trimmable altitude at that Mach
     (:func:`hsv_components.envelope.explain_untrimmable`).  Parameters of a wrong type are left
-    to the check against the FMU."""
+    to the check against the FMU (nothing is coerced here either)."""
     from hsv_components.envelope import explain_untrimmable
     from hsv_components.params import DISPERSION_MULTIPLIERS
+
+    def number(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
     probs = []
     for name, comp in sc.components.items():
         if comp.fmu != "plant":
             continue
         values = comp.si_parameters()
         plant = _plant_support()
-        try:
-            if int(values.get("init_mode", 0)) != 0:
-                continue
-            mach = float(values.get("init_mach", plant.DEFAULT_INIT_MACH))
-            h = float(values.get("init_altitude_m", plant.DEFAULT_INIT_ALTITUDE_M))
-            gamma = float(values.get("init_flight_path_angle_rad", 0.0))
-            multipliers = {n: float(values[n]) for n in DISPERSION_MULTIPLIERS if n in values}
-            json_text = values.get("vehicle_parameters_json", "")
-            if not isinstance(json_text, str):
-                continue
-        except (TypeError, ValueError):
+        mode = values.get("init_mode", 0)
+        reals = ["init_mach", "init_altitude_m", "init_flight_path_angle_rad"] + [
+            n for n in DISPERSION_MULTIPLIERS if n in values]
+        if (not isinstance(mode, int) or isinstance(mode, bool)
+                or any(k in values and not number(values[k]) for k in reals)
+                or not isinstance(values.get("flexible", True), bool)
+                or not isinstance(values.get("vehicle_parameters_json", ""), str)):
             continue  # a parameter of the wrong type: check_against_fmus names it
+        if mode != 0:
+            continue
+        mach = float(values.get("init_mach", plant.DEFAULT_INIT_MACH))
+        h = float(values.get("init_altitude_m", plant.DEFAULT_INIT_ALTITUDE_M))
+        gamma = float(values.get("init_flight_path_angle_rad", 0.0))
+        multipliers = {n: float(values[n]) for n in DISPERSION_MULTIPLIERS if n in values}
+        json_text = values.get("vehicle_parameters_json", "")
         try:
-            params = plant.vehicle_parameters(json_text, bool(values.get("flexible", True)), multipliers)
+            params = plant.vehicle_parameters(json_text, values.get("flexible", True), multipliers)
         except ValueError as exc:  # what the plant FMU would refuse at initialization
             probs.append(f"components.{name}.parameters: {exc}")
             continue
@@ -252,89 +335,230 @@ def check_initial_conditions(sc: Scenario, source: str) -> None:
         raise ScenarioError(source, probs)
 
 
+class _InterruptWatch:
+    """Notes a Ctrl-C (SIGINT) wherever it lands during a run.
+
+    In the main thread, the SIGINT handler in place (Python's, which raises KeyboardInterrupt,
+    or a campaign worker's) is wrapped: the wrapper notes the signal, then calls it.  A
+    KeyboardInterrupt raised inside an FMU's doStep comes back from the FMU as an error status
+    (an FMI call exception or a RunStopped of the master), so the run's exception alone does
+    not say that the user stopped it: the note does.  While :meth:`deferred` is active (the
+    metadata being written) a Ctrl-C is only noted and takes effect when the block ends."""
+
+    def __init__(self):
+        self.seen = False
+        self._prev = None
+        self._defer = False
+        self._pending = False
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            prev = signal.getsignal(signal.SIGINT)
+            if callable(prev):  # not SIG_IGN / SIG_DFL
+                self._prev = prev
+                signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        self.seen = True
+        if self._defer:
+            self._pending = True
+            return
+        self._prev(signum, frame)
+
+    @contextlib.contextmanager
+    def deferred(self):
+        self._defer = True
+        try:
+            yield
+        finally:
+            self._defer = False
+
+    def __exit__(self, *exc):
+        if self._prev is not None:
+            signal.signal(signal.SIGINT, self._prev)
+            if self._pending:
+                self._pending = False
+                self._prev(signal.SIGINT, None)  # the Ctrl-C that came while the metadata was written
+        return False
+
+
+def _mentions_interrupt(exc: BaseException) -> bool:
+    """An FMU error whose logged message is a KeyboardInterrupt (outside the main thread the
+    signal cannot be noted; the FMU's log still says it)."""
+    return "KeyboardInterrupt" in str(exc)
+
+
 def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = None,
                  progress: bool = True) -> RunResult:
     """Run a scenario file end to end; see the module docstring.
 
-    A plant start without a trim stops the run at initialization (``RunStopped``, recorded in
-    the metadata; a campaign counts such a case as failed).  ``hsv-cosim run`` checks it before
-    (:func:`check_initial_conditions`) and refuses the scenario with the reason."""
+    Before anything runs, the scenario is validated against the FMUs' model descriptions and
+    the output folder is created and checked for writing.  ``metadata.json`` is written then
+    (``completed`` false, no stop reason yet: what a run killed with ``kill -9`` leaves) and
+    rewritten when the run ends, however it ends.
+
+    Returns
+    -------
+    RunResult
+        ``completed`` only when the stop time was reached; a run stopped by the FMUs or the
+        master (``RunStopped``), by a failed write of the results or by Ctrl-C
+        (``interrupted``) returns with its reason.
+
+    Raises
+    ------
+    ScenarioError, OutputFolderError
+        Before anything runs (nothing is written).
+    RunStopped
+        The FMUs could not be initialized (e.g. a plant start without a trim: ``hsv-cosim run``
+        checks it before, :func:`check_initial_conditions`; a campaign counts such a case as
+        failed), recorded in the metadata first.
+    Exception
+        Anything else (a set-up error of the master, an internal error), recorded in the
+        metadata (stop reason and traceback) first.
+    """
     sc, digest = load_scenario(path)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    paths = check_scenario_fmus(sc, str(path), fmu_dir)
+    out = prepare_output_dir(out_dir)
+    remove_stale_results(out, sc.outputs.file)
     t_wall = time.perf_counter()
-    master = build_master(sc, str(path), fmu_dir)
-    stop_reason, completed = "not started", False
-    writer = None
+    t0, t1 = sc.scenario.start_time_s, sc.scenario.stop_time_s
+    meta: dict[str, Any] = {
+        "scenario": {"name": sc.scenario.name, "file": str(path), "sha256": digest,
+                     "content": Path(path).read_text()},
+        "stop_reason": NO_STOP_REASON_YET, "completed": False, "interrupted": False,
+        "start_time_s": t0, "stop_time_s": t1, "end_time_s": t0,
+        "started_at": datetime.now().isoformat(timespec="seconds"), "host": socket.gethostname(),
+        "pid": os.getpid(), "results_base": sc.outputs.file,
+    }
     try:
+        write_metadata(out, meta)
+    except ResultsWriteError as exc:
+        raise OutputFolderError(f"output folder {str(out)!r}: cannot write metadata.json ({exc.strerror})") from None
+    master: Master | None = None
+    writer: ResultWriter | None = None
+    bar = None
+    phase = "building and instantiating the FMUs"
+    stop_reason, completed, interrupted = NO_STOP_REASON_YET, False, False
+    error: BaseException | None = None
+    caught: BaseException | None = None  # what carried a Ctrl-C (for the metadata)
+    problems: list[str] = []
+    with _InterruptWatch() as watch:
         try:
-            initialize(master, sc)
-        except RunStopped as exc:
-            stop_reason = f"initialization failed: {exc.reason}"
-            raise
-        except BaseException as exc:
-            stop_reason = f"initialization failed: {type(exc).__name__}: {exc}"
-            raise
-        cols = sc.outputs.variables or [f"{n}.{v.name}" for n, i in master.instances.items()
-                                        for v in i.md.modelVariables
-                                        if v.causality == "output" and v.type in ("Real", "Integer", "Boolean")]
-        read_row = master.reader(cols)  # one FMI call per FMU and type for a result row
-        writer = ResultWriter(out, sc.outputs.file, cols, sc.outputs.formats)
-        t0, t1 = sc.scenario.start_time_s, sc.scenario.stop_time_s
-        n_out = int(math.floor((t1 - t0) / sc.outputs.interval_s + 1e-9))
-        out_times = [t0 + k * sc.outputs.interval_s for k in range(1, n_out + 1)]
-        events = _Events(list(sc.events), master)
-        events.apply(t0)
+            try:
+                master = _instantiate(sc, paths)
+                phase = "initializing the FMUs"
+                initialize(master, sc)
+                phase = "opening the result files"
+                cols = sc.outputs.variables or [f"{n}.{v.name}" for n, i in master.instances.items()
+                                                for v in i.md.modelVariables
+                                                if v.causality == "output" and v.type in ("Real", "Integer", "Boolean")]
+                read_row = master.reader(cols)  # one FMI call per FMU and type for a result row
+                writer = ResultWriter(out, sc.outputs.file, cols, sc.outputs.formats)
+                phase = "running"
+                n_out = sc.output_rows() - 1
+                out_times = [t0 + k * sc.outputs.interval_s for k in range(1, n_out + 1)]
+                events = _Events(list(sc.events), master, t0)
+                events.apply(t0)
 
-        def sample(t_s: float) -> None:
-            writer.record(t_s, read_row())
+                def sample(t_s: float) -> None:
+                    writer.record(t_s, read_row())
 
-        sample(t0)
-        next_out = [0]
-        bar = ProgressBar(t1, start=t0, unit="s", enabled=progress)
+                sample(t0)
+                next_out = [0]
+                bar = ProgressBar(t1, start=t0, unit="s", enabled=progress)
 
-        def on_step(t_s: float, h_s: float, accepted: bool) -> None:
-            k = next_out[0]
-            while k < len(out_times) and out_times[k] <= t_s + 1e-9:
-                sample(out_times[k])
-                k += 1
-            next_out[0] = k
-            if bar.due():
-                el = time.perf_counter() - t_wall
-                bar.update(t_s, f"{(t_s - t0) / max(el, 1e-9):6.1f}x real time  h {h_s:.3g} s  "
-                                f"{master.stats.accepted_steps} steps ({master.stats.rejected_steps} rejected)")
+                def on_step(t_s: float, h_s: float, accepted: bool) -> None:
+                    k = next_out[0]
+                    if k < len(out_times) and out_times[k] <= t_s + 1e-9:
+                        # a row holds the values from its time on: the events of that instant first
+                        # (a controller's outputs follow its inputs at once, direct feedthrough)
+                        events.apply(t_s)
+                    while k < len(out_times) and out_times[k] <= t_s + 1e-9:
+                        sample(out_times[k])
+                        k += 1
+                    next_out[0] = k
+                    if bar.due():
+                        el = time.perf_counter() - t_wall
+                        bar.update(t_s, f"{(t_s - t0) / max(el, 1e-9):6.1f}x real time  h {h_s:.3g} s  "
+                                        f"{master.stats.accepted_steps} steps ({master.stats.rejected_steps} rejected)")
 
-        stop_reason, completed = "stop time reached", True
-        try:
-            master.run(t1, stops_s=out_times, on_step=on_step, before_step=events.apply,
-                       events_s=events.stop_times())
-        except RunStopped as exc:
-            stop_reason, completed = exc.reason, False
-        except KeyboardInterrupt:
-            stop_reason, completed = f"interrupted by the user (Ctrl-C) at t={master.time_s():.6g} s", False
-        if progress:
-            bar.update(master.time_s(), f"{master.stats.accepted_steps} steps", force=True)
-            bar.close()
-    finally:
-        meta = {
-            "scenario": {"name": sc.scenario.name, "file": str(path), "sha256": digest,
-                         "content": Path(path).read_text()},
-            "versions": _versions(master.instances),
-            "master": {"mode": sc.master.mode, "exchange": sc.master.exchange,
-                       "order": master.order, "monitored": master.monitored_names},
-            "statistics": master.stats.to_dict(),
-            "stop_reason": stop_reason, "completed": completed,
-            "end_time_s": master.time_s(),
-            "wall_time_s": time.perf_counter() - t_wall,
-            "results_base": sc.outputs.file,
-        }
-        if writer is not None:
-            meta["limits"] = _limits(writer.as_arrays(), sc)
-            writer.close(meta)
-        else:
-            (out / "metadata.json").write_text(json.dumps(meta, indent=2, default=str))
-        master.terminate()
-    return RunResult(out, completed, stop_reason, master.stats.to_dict(), meta)
+                master.run(t1, stops_s=out_times, on_step=on_step, before_step=events.apply,
+                           events_s=events.stop_times())
+                if master.t_ticks >= to_ticks(t1 - t0):
+                    stop_reason, completed = "stop time reached", True
+                else:  # pragma: no cover - the master returns only at the stop time
+                    stop_reason = f"the master returned at t={master.time_s():.9g} s, before the stop time {t1:g} s"
+            except RunStopped as exc:
+                caught = exc
+                if phase == "running":
+                    stop_reason = exc.reason
+                else:  # before the loop: raised after the metadata is written
+                    what = "initialization failed" if phase == "initializing the FMUs" else phase
+                    stop_reason, error = f"{what}: {exc.reason}", exc
+            except ResultsWriteError as exc:
+                caught = exc
+                at = master.time_s() if master is not None else t0
+                kept = (f"the rows before it are in {writer.csv_path.name}"
+                        if writer is not None and "csv" in sc.outputs.formats
+                        else "the rows computed are kept for the .npz")
+                stop_reason = f"the results could not be written at t={at:.6g} s: {exc.strerror}; {kept}"
+                problems.append(str(exc.strerror))
+            except KeyboardInterrupt as exc:
+                caught, interrupted = exc, True
+            except Exception as exc:
+                caught = exc
+                stop_reason, error = f"{phase}: {type(exc).__name__}: {exc}", exc
+                if not isinstance(exc, (ScenarioError, MasterError)):
+                    meta["error"] = {"type": type(exc).__name__, "message": str(exc),
+                                     "traceback": traceback.format_exc(limit=20)}
+        finally:  # however the run ends (a Ctrl-C on the way out too): the metadata
+            with watch.deferred():
+                if watch.seen or interrupted or (error is not None and _mentions_interrupt(error)) \
+                        or (not completed and _mentions_interrupt(stop_reason)):
+                    at = master.time_s() if master is not None else t0
+                    stop_reason = f"interrupted by the user (Ctrl-C) at t={at:.6g} s while {phase}"
+                    interrupted, completed, error = True, False, None
+                    meta.pop("error", None)
+                    # where it landed: KeyboardInterrupt in the master's own code, or an FMU error
+                    # (the interrupt raised inside an FMU's doStep comes back as its error status)
+                    meta["interrupt_seen_as"] = (f"{type(caught).__name__}: {caught}"[:400] if caught is not None
+                                                 else "no exception (noted by the signal handler)")
+                if bar is not None and progress:
+                    with contextlib.suppress(Exception):
+                        bar.update(master.time_s(), f"{master.stats.accepted_steps} steps", force=True)
+                        bar.close()
+                stats = master.stats.to_dict() if master is not None else RunStatistics().to_dict()
+                meta.update({
+                    "versions": _versions(master.instances if master is not None else {}),
+                    "master": {"mode": sc.master.mode, "exchange": sc.master.exchange,
+                               "order": master.order if master is not None else [],
+                               "monitored": master.monitored_names if master is not None else []},
+                    "statistics": stats,
+                    "stop_reason": stop_reason, "completed": completed, "interrupted": interrupted,
+                    "end_time_s": master.time_s() if master is not None else t0,
+                    "wall_time_s": time.perf_counter() - t_wall,
+                })
+                try:
+                    if writer is not None:
+                        try:
+                            meta["limits"] = _limits(writer.as_arrays(), sc)
+                        except Exception as exc:  # the report is an extra: the metadata is written anyway
+                            meta["limits"] = {"error": f"{type(exc).__name__}: {exc}"}
+                        writer.close(meta)
+                    else:
+                        write_metadata(out, meta)
+                except ResultsWriteError as exc:
+                    if exc.path.name == "metadata.json":
+                        problems.append(f"metadata.json: {exc.strerror}")
+                finally:
+                    if writer is not None:
+                        problems += writer.problems
+                    if master is not None:
+                        master.terminate()
+    if error is not None:
+        raise error
+    return RunResult(out, completed, stop_reason, meta["statistics"], meta, interrupted, problems)
 
 
 def _limits(columns: dict, sc: Scenario) -> dict:
@@ -476,14 +700,43 @@ def run_reference(path: str | Path, out_dir: str | Path, method: str = "DOP853")
     (:func:`hsv_components.reference.simulate`, see :func:`reference_setup`), written in the
     result format of a run (CSV/.npz with the same column names, metadata.json), so that
     ``hsv-cosim compare`` and ``hsv-cosim plot`` work on it.  Columns of the scenario's
-    output selection the reference has no counterpart for are listed in the metadata."""
+    output selection the reference has no counterpart for are listed in the metadata.
+
+    The output folder is checked before the reference runs; the metadata is written when it
+    starts and when it ends.  The reference returns its rows only when it ends (a model error
+    ends it with the rows computed before; a Ctrl-C keeps nothing of it: ``interrupted``, with
+    the reason in the metadata); any other exception is recorded and raised."""
     from hsv_components.reference import simulate
     sc, digest = load_scenario(path)
     case, controller, names = reference_setup(sc, str(path))
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_output_dir(out_dir)
+    remove_stale_results(out, sc.outputs.file)
     t_wall = time.perf_counter()
-    res = simulate(case, method=method, controller=controller)
+    meta: dict[str, Any] = {
+        "scenario": {"name": sc.scenario.name, "file": str(path), "sha256": digest,
+                     "content": Path(path).read_text()},
+        "stop_reason": NO_STOP_REASON_YET, "completed": False, "interrupted": False,
+        "start_time_s": sc.scenario.start_time_s, "stop_time_s": sc.scenario.stop_time_s,
+        "end_time_s": sc.scenario.start_time_s, "results_base": sc.outputs.file,
+        "started_at": datetime.now().isoformat(timespec="seconds"), "host": socket.gethostname(), "pid": os.getpid(),
+    }
+    try:
+        write_metadata(out, meta)
+    except ResultsWriteError as exc:
+        raise OutputFolderError(f"output folder {str(out)!r}: cannot write metadata.json ({exc.strerror})") from None
+    try:
+        res = simulate(case, method=method, controller=controller)
+    except KeyboardInterrupt:
+        reason = "interrupted by the user (Ctrl-C) while the reference integrated (it keeps its rows only at its end)"
+        meta.update(stop_reason=reason, interrupted=True, wall_time_s=time.perf_counter() - t_wall)
+        write_metadata(out, meta)
+        return RunResult(out, False, reason, {}, meta, interrupted=True)
+    except Exception as exc:
+        meta.update(stop_reason=f"the reference failed: {type(exc).__name__}: {exc}",
+                    wall_time_s=time.perf_counter() - t_wall,
+                    error={"type": type(exc).__name__, "message": str(exc), "traceback": traceback.format_exc(limit=20)})
+        write_metadata(out, meta)
+        raise
     cols = reference_columns(res, names)
     wanted = list(sc.outputs.variables) or list(cols)
     missing = [c for c in wanted if c not in cols]
@@ -492,9 +745,7 @@ def run_reference(path: str | Path, out_dir: str | Path, method: str = "DOP853")
     data = [cols[c] for c in keep]
     for i, t in enumerate(res.t):
         writer.record(float(t), [float(d[i]) for d in data])
-    meta = {
-        "scenario": {"name": sc.scenario.name, "file": str(path), "sha256": digest,
-                     "content": Path(path).read_text()},
+    meta.update({
         "reference": {"method": res.method, "rtol": case.rtol, "atol_scale": case.atol_scale,
                       "rhs_evaluations": res.rhs_evaluations, "wall_time_s": res.wall_time_s,
                       "gains": list(case.gains), "variant": case.variant,
@@ -504,8 +755,13 @@ def run_reference(path: str | Path, out_dir: str | Path, method: str = "DOP853")
         "stop_reason": res.stop_reason, "completed": res.completed,
         "end_time_s": float(res.t[-1]) if res.t.size else 0.0,
         "wall_time_s": time.perf_counter() - t_wall,
-        "results_base": sc.outputs.file,
-    }
+    })
     meta["limits"] = _limits(writer.as_arrays(), sc)
-    writer.close(meta)
-    return RunResult(out, res.completed, res.stop_reason, {}, meta)
+    meta["interrupted"] = res.stop_reason.startswith("interrupted by the user")
+    problems = []
+    try:
+        writer.close(meta)
+    except ResultsWriteError as exc:
+        problems = writer.problems + ([f"metadata.json: {exc.strerror}"] if exc.path.name == "metadata.json" else [])
+    interrupted = meta["interrupted"]  # (a reference that keeps its rows when interrupted says so)
+    return RunResult(out, res.completed, res.stop_reason, {}, meta, interrupted=interrupted, problems=problems)

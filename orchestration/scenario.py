@@ -8,10 +8,15 @@ sets ``<name>_rad`` (``_deg_s`` -> ``_rad_s``); an event's ``value`` may carry `
 ``"ft"`` or ``"ft/s"``.
 
 Validation collects every problem and raises one :class:`ScenarioError` that lists them with
-the file, the key, the value and what is allowed: unknown keys, wrong types, values out of
-range, events outside the run, and -- against the FMUs' model descriptions
-(:func:`check_against_fmus`) -- unknown variables, connections that are not output -> input,
-connections whose unit suffixes differ, events on variables that are not inputs or parameters.
+the file, the key, the value and what is allowed: unknown keys, wrong types (strict: nothing is
+coerced, no inf or nan), values out of range, events outside the run, contradictory settings
+(an event on an input a connection drives, two keys for one SI name, two events on a variable
+at once, steps below the master's tick, no output format), runs beyond the bounds of
+:data:`MAX_OUTPUT_ROWS` and :data:`MAX_MIN_SIZE_STEPS`, and -- against the FMUs' model
+descriptions (:func:`check_against_fmus`) -- unknown variables, connections that are not Real
+output -> Real input, connections whose unit suffixes differ, events on variables that are not
+inputs or parameters or on fixed parameters after the start, parameter values that do not fit
+the FMI type or the declared range.
 
 Example (``scenarios/thesis_mach_tracking.toml`` is the full one)::
 
@@ -41,13 +46,14 @@ import hashlib
 import math
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from hsv_components.units import DEG, FT
 
 from .campaign_schema import CampaignSpec  # (it imports this module only inside functions)
+from .step_control import TICK_S, default_monitored
 
 BUILTIN_FMUS = ("plant", "cdm_plant", "actuator", "imc_controller", "lqr_controller",
                 "zero_dynamics_controller", "sensor")
@@ -69,6 +75,17 @@ def si_parameter_name(name: str) -> tuple[str, float]:
     return name, 1.0
 
 
+#: bounds of what a scenario may ask for, refused at validation with the estimate (a run that
+#: would fill the memory or the disk, or never end, is a mistake in the file):
+#: output rows ``floor((stop - start) / interval_s) + 1``
+MAX_OUTPUT_ROWS = 10_000_000
+#: output values ``rows x (columns + 1)`` (float64 in memory while the run goes: 0.8 GB)
+MAX_OUTPUT_VALUES = 100_000_000
+#: steps of the smallest size: ``(stop - start) / fixed_step_s`` (fixed mode) or
+#: ``(stop - start) / h_min_s`` (the variable modes)
+MAX_MIN_SIZE_STEPS = 1_000_000_000
+
+
 class ScenarioError(ValueError):
     """Every problem of a scenario file, one per line."""
 
@@ -77,9 +94,15 @@ class ScenarioError(ValueError):
         self.problems = problems
         super().__init__(f"{source}: {len(problems)} problem(s):\n" + "\n".join(f"  - {p}" for p in problems))
 
+    def lines(self) -> list[str]:
+        """One self-contained line per problem: ``<file>: <problem>``."""
+        return [f"{self.source}: {p}" for p in self.problems]
+
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: nothing is coerced (a string "1800" or a boolean is not a number, a float is not
+    # an integer); no inf or nan anywhere
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class ScenarioInfo(_Strict):
@@ -90,16 +113,19 @@ class ScenarioInfo(_Strict):
 
     @model_validator(mode="after")
     def _times(self):
-        if not (math.isfinite(self.start_time_s) and math.isfinite(self.stop_time_s)
-                and self.stop_time_s > self.start_time_s):
-            raise ValueError(f"stop_time_s={self.stop_time_s} must be finite and after "
-                             f"start_time_s={self.start_time_s}")
+        if not self.stop_time_s > self.start_time_s:
+            raise ValueError(f"stop_time_s={self.stop_time_s} must be after start_time_s={self.start_time_s}")
         return self
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 class Component(_Strict):
     fmu: str = Field(min_length=1, description="a built-in FMU name or a path to an .fmu file")
-    parameters: dict[str, float | int | bool | str] = Field(default_factory=dict)
+    #: values: numbers, booleans, strings (checked against the FMU's variable types later)
+    parameters: dict[str, Any] = Field(default_factory=dict)
 
     @field_validator("fmu")
     @classmethod
@@ -108,19 +134,44 @@ class Component(_Strict):
             raise ValueError(f"fmu={v!r}: allowed a built-in name {list(BUILTIN_FMUS)} or a path ending in .fmu")
         return v
 
+    @field_validator("parameters")
+    @classmethod
+    def _parameters(cls, v: dict[str, Any]) -> dict[str, Any]:
+        probs = []
+        by_si: dict[str, list[str]] = {}
+        for k, x in v.items():
+            si, factor = si_parameter_name(k)
+            by_si.setdefault(si, []).append(k)
+            if not isinstance(x, (bool, int, float, str)):
+                probs.append(f"{k}={x!r}: allowed a number, true/false or a string")
+            elif isinstance(x, float) and not math.isfinite(x):
+                probs.append(f"{k}={x!r}: allowed a finite number")
+            elif factor != 1.0 and not _is_number(x):
+                probs.append(f"{k}={x!r}: a key in the thesis's units (converted to {si}) needs a number")
+        for si, keys in by_si.items():
+            if len(keys) > 1:
+                probs.append(f"{' and '.join(keys)} both set {si}: give one of them")
+        if probs:
+            raise ValueError("; ".join(probs))
+        return v
+
     def si_parameters(self) -> dict[str, Any]:
         """Parameters with thesis-unit keys converted to SI (``_ft`` -> ``_m`` ...)."""
         out: dict[str, Any] = {}
         for k, v in self.parameters.items():
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
+            if _is_number(v):
                 k, factor = si_parameter_name(k)
                 v = float(v) * factor if factor != 1.0 else v
             out[k] = v
         return out
 
+    def si_keys(self) -> dict[str, str]:
+        """SI parameter name -> the key the file used (``init_altitude_m`` -> ``init_altitude_ft``)."""
+        return {(si_parameter_name(k)[0] if _is_number(v) else k): k for k, v in self.parameters.items()}
+
 
 class ConnectionSpec(_Strict):
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, strict=True, allow_inf_nan=False)
     source: str = Field(alias="from", pattern=r"^[A-Za-z_]\w*\.\w+$")
     target: str = Field(alias="to", pattern=r"^[A-Za-z_]\w*\.\w+$")
 
@@ -139,9 +190,12 @@ class Event(_Strict):
             raise ValueError("action='ramp' needs duration_s > 0")
         if self.action != "ramp" and self.duration_s is not None:
             raise ValueError(f"duration_s is only allowed with action='ramp', not {self.action!r}")
-        if not math.isfinite(self.value):
-            raise ValueError(f"value={self.value} must be finite")
         return self
+
+    @property
+    def end_s(self) -> float:
+        """When the event is over (a ramp's end; the event time otherwise)."""
+        return self.time_s + (self.duration_s or 0.0)
 
     def si_value(self) -> float:
         if self.unit == "si":
@@ -174,10 +228,6 @@ class VariableTolerance(_Strict):
         given = [k for k in ("atol", *_ATOL_UNITS) if getattr(self, k) is not None]
         if len(given) > 1:
             raise ValueError(f"give one of atol, atol_deg, atol_deg_s, atol_ft, atol_ft_s, not {given}")
-        for k in ("rtol", "atol", *_ATOL_UNITS):
-            v = getattr(self, k)
-            if v is not None and not math.isfinite(v):
-                raise ValueError(f"{k}={v}: must be finite")
         return self
 
     def si(self, variable: str) -> tuple[float | None, float | None]:
@@ -190,6 +240,13 @@ class VariableTolerance(_Strict):
                                      f"{unit_suffix(variable) or 'no unit'}; use atol (SI)")
                 return self.rtol, v * factor
         return self.rtol, self.atol
+
+
+def _unique(what: str, items: list) -> list:
+    twice = sorted({x for x in items if items.count(x) > 1})
+    if twice:
+        raise ValueError(f"{what} lists {twice} more than once; each may appear once")
+    return items
 
 
 class MasterSettings(_Strict):
@@ -212,13 +269,25 @@ class MasterSettings(_Strict):
     def si_tolerances(self) -> dict[str, tuple[float | None, float | None]]:
         return {k: v.si(k) for k, v in self.tolerances.items()}
 
+    @field_validator("monitored")
+    @classmethod
+    def _monitored_once(cls, v: list[str]) -> list[str]:
+        return _unique("monitored", v)
+
     @model_validator(mode="after")
     def _steps(self):
+        probs = []
+        for k in ("fixed_step_s", "h_min_s"):
+            v = getattr(self, k)
+            if v < TICK_S:
+                probs.append(f"{k}={v!r} is below one tick of the master's clock ({TICK_S:g} s); allowed >= {TICK_S:g}")
         if not (self.h_min_s <= self.h_initial_s <= self.h_max_s):
-            raise ValueError(f"need h_min_s <= h_initial_s <= h_max_s, got {self.h_min_s}, "
-                             f"{self.h_initial_s}, {self.h_max_s}")
+            probs.append(f"need h_min_s <= h_initial_s <= h_max_s, got {self.h_min_s}, "
+                         f"{self.h_initial_s}, {self.h_max_s}")
         if self.rtol == 0.0 and self.atol == 0.0:
-            raise ValueError("rtol and atol cannot both be 0")
+            probs.append("rtol and atol cannot both be 0")
+        if probs:
+            raise ValueError("; ".join(probs))
         return self
 
 
@@ -226,12 +295,35 @@ class Outputs(_Strict):
     interval_s: float = Field(default=0.1, gt=0.0)
     variables: list[str] = Field(default_factory=list, description="instance.variable; empty: every output")
     file: str = Field(default="results", pattern=r"^[\w.-]+$")
-    formats: list[Literal["csv", "npz"]] = Field(default_factory=lambda: ["csv", "npz"])
+    formats: list[Literal["csv", "npz"]] = Field(default_factory=lambda: ["csv", "npz"], min_length=1)
+
+    @field_validator("interval_s")
+    @classmethod
+    def _interval(cls, v: float) -> float:
+        if v < TICK_S:
+            raise ValueError(f"interval_s={v!r} is below one tick of the master's clock ({TICK_S:g} s); "
+                             f"allowed >= {TICK_S:g}")
+        return v
+
+    @field_validator("variables")
+    @classmethod
+    def _variables_once(cls, v: list[str]) -> list[str]:
+        return _unique("variables", v)
+
+    @field_validator("formats")
+    @classmethod
+    def _formats_once(cls, v: list[str]) -> list[str]:
+        return _unique("formats", v)
 
 
 class Plots(_Strict):
     figures: list[Literal["time_histories", "first_5s", "gamma_after_commands"]] = Field(
         default_factory=lambda: ["time_histories", "first_5s", "gamma_after_commands"])
+
+    @field_validator("figures")
+    @classmethod
+    def _figures_once(cls, v: list[str]) -> list[str]:
+        return _unique("figures", v)
 
 
 class Scenario(_Strict):
@@ -253,19 +345,48 @@ class Scenario(_Strict):
             raise ValueError(f"component names {bad} must be identifiers (letters, digits, _)")
         return v
 
+    def output_rows(self) -> int:
+        """The number of output rows the run writes (the start and every interval after it)."""
+        t0, t1 = self.scenario.start_time_s, self.scenario.stop_time_s
+        return int(math.floor((t1 - t0) / self.outputs.interval_s + 1e-9)) + 1
+
     def problems(self) -> list[str]:
-        """Cross-field problems that need no FMU: events in the run, known instances."""
+        """Cross-field problems that need no FMU: events in the run and not contradicting each
+        other or a connection, known instances, bounded output and step counts."""
         out = []
         t0, t1 = self.scenario.start_time_s, self.scenario.stop_time_s
         names = set(self.components)
+        driven = {c.target: i for i, c in enumerate(self.connections)}
         for i, e in enumerate(self.events):
-            end = e.time_s + (e.duration_s or 0.0)
-            if not (t0 <= e.time_s <= t1) or end > t1:
-                out.append(f"events[{i}].time_s={e.time_s}: the event (ending at {end:g} s) must lie in "
+            if not (t0 <= e.time_s <= t1) or e.end_s > t1:
+                out.append(f"events[{i}].time_s={e.time_s}: the event (ending at {e.end_s:g} s) must lie in "
                            f"the run [{t0:g}, {t1:g}] s")
-            inst = e.variable.split(".", 1)[0]
+            inst, var = e.variable.split(".", 1)
             if inst not in names:
                 out.append(f"events[{i}].variable={e.variable!r}: no component {inst!r}; components: {sorted(names)}")
+            if e.variable in driven:
+                out.append(f"events[{i}].variable={e.variable!r}: the input is driven by connections[{driven[e.variable]}] "
+                           f"(from {self.connections[driven[e.variable]].source!r}); allowed: an input no "
+                           "connection drives, or a parameter")
+            if inst in names and e.action == "set" and e.time_s <= t0:
+                keys = self.components[inst].si_keys()
+                if var in keys:
+                    out.append(f"events[{i}] sets {e.variable!r} at the start time and components.{inst}.parameters."
+                               f"{keys[var]} sets it too: give one of them")
+        # two events on one variable at once, or one inside a ramp of the same variable
+        for i, a in enumerate(self.events):
+            for j in range(i + 1, len(self.events)):
+                b = self.events[j]
+                if a.variable != b.variable:
+                    continue
+                first, second, fi, si = (a, b, i, j) if a.time_s <= b.time_s else (b, a, j, i)
+                if first.time_s == second.time_s:
+                    out.append(f"events[{fi}] and events[{si}] both change {a.variable!r} at t={a.time_s:g} s: "
+                               "their order would decide; give one event per variable and time")
+                elif first.action == "ramp" and second.time_s < first.end_s:
+                    out.append(f"events[{si}] changes {a.variable!r} at t={second.time_s:g} s, inside the ramp of "
+                               f"events[{fi}] ({first.time_s:g} to {first.end_s:g} s), which sets it at every step: "
+                               "start it after the ramp's end")
         for i, c in enumerate(self.connections):
             for key, end in (("from", c.source), ("to", c.target)):
                 inst = end.split(".", 1)[0]
@@ -277,21 +398,54 @@ class Scenario(_Strict):
                 out.append(f"outputs/monitored/tolerances variable {v!r}: must be 'component.variable' of a "
                            f"component in {sorted(names)}")
         sources = {c.source for c in self.connections}
-        allowed = set(self.master.monitored) or sources
+        allowed = set(self.master.monitored) or sources  # the default: a subset, narrowed against the FMUs
         if self.master.mode == "variable_no_rollback":
             allowed = allowed | sources  # the coupling defect of every connection
         for k, tol in self.master.tolerances.items():
             if k not in allowed:
                 out.append(f"master.tolerances.{k!r}: not a monitored variable; allowed: {sorted(allowed)} "
-                           "(master.monitored, or every connection source if it is empty; in "
+                           "(master.monitored, or the default monitored connection sources if it is empty; in "
                            "variable_no_rollback mode also every connection source)")
             try:
                 tol.si(k)
             except ValueError as exc:
                 out.append(f"master.tolerances.{k!r}: {exc}")
+        out += self._resource_problems()
         if self.campaign is not None:
             out += self.campaign.problems(self)
         return out
+
+    def _resource_problems(self) -> list[str]:
+        t0, t1 = self.scenario.start_time_s, self.scenario.stop_time_s
+        out = []
+        span = t1 - t0
+        rows = span / self.outputs.interval_s + 1.0
+        run = f"over the run scenario.start_time_s={t0!r} to stop_time_s={t1!r}"
+        if rows > MAX_OUTPUT_ROWS:
+            out.append(f"outputs.interval_s={self.outputs.interval_s!r} {run}: {rows:.3g} output rows; allowed at "
+                       f"most {MAX_OUTPUT_ROWS:.0e} (a longer interval_s or a shorter run)")
+        if self.outputs.interval_s > span * (1.0 + 1e-12):
+            out.append(f"outputs.interval_s={self.outputs.interval_s!r} is longer than the run ({span:g} s, "
+                       f"scenario.start_time_s={t0!r} to stop_time_s={t1!r}): only the first row would be written; "
+                       f"allowed <= {span:g}")
+        m = self.master
+        key, h = ("fixed_step_s", m.fixed_step_s) if m.mode == "fixed" else ("h_min_s", m.h_min_s)
+        steps = span / h
+        if steps > MAX_MIN_SIZE_STEPS:
+            out.append(f"master.{key}={h!r} {run}: up to {steps:.3g} steps; allowed at most "
+                       f"{MAX_MIN_SIZE_STEPS:.0e} steps of the smallest size (a larger {key} or a shorter run)")
+        return out
+
+
+_TYPE_HINTS = {
+    "float_type": "allowed a number (nothing is coerced: not a string, not true/false)",
+    "int_type": "allowed an integer (nothing is coerced: not 0.7, not a string, not true/false)",
+    "bool_type": "allowed true or false (nothing is coerced: not a string, not 0/1)",
+    "string_type": "allowed a string in quotes",
+    "list_type": "allowed a list [...]",
+    "dict_type": "allowed a table",
+    "finite_number": "allowed a finite number (not inf or nan)",
+}
 
 
 def _format_pydantic(err: ValidationError) -> list[str]:
@@ -303,7 +457,14 @@ def _format_pydantic(err: ValidationError) -> list[str]:
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
             msg = "unknown key (not part of the schema)"
-        out.append(f"{loc}: {msg} (value {shown})")
+        elif e["type"] in _TYPE_HINTS:
+            msg = f"{msg}: {_TYPE_HINTS[e['type']]}"
+        elif e["type"] == "value_error":
+            msg = msg.removeprefix("Value error, ")
+            if isinstance(val, (dict, list)):  # the message names the keys and values
+                out.append(f"{loc}: {msg}" if loc else msg)
+                continue
+        out.append(f"{loc}: {msg} (value {shown})" if loc else f"{msg} (value {shown})")
     return out
 
 
@@ -343,23 +504,91 @@ def unit_suffix(name: str) -> str:
     return ""
 
 
-def check_against_fmus(sc: Scenario, variables: dict[str, dict[str, tuple[str, str]]], source: str) -> None:
-    """Check the scenario against the FMUs' variables: ``variables[instance][name] = (causality, type)``.
+class VarInfo(NamedTuple):
+    """What the checks need of one FMU variable (from its model description)."""
+
+    causality: str
+    type: str
+    #: ``"constant"``, ``"fixed"``, ``"tunable"``, ``"discrete"``, ``"continuous"``; None: unknown
+    variability: str | None = None
+    #: an output that depends directly on an input (ModelStructure); None: not an output / unknown
+    feedthrough: bool | None = None
+    #: the declared range (``min``/``max`` attributes); None: not declared
+    min: float | None = None
+    max: float | None = None
+
+
+def variable_table(md) -> dict[str, VarInfo]:
+    """``name -> VarInfo`` of an FMU's model description (fmpy's ``read_model_description``)."""
+    has_inputs = any(v.causality == "input" for v in md.modelVariables)
+    feed = {}
+    for unknown in md.outputs:
+        deps = unknown.dependencies
+        feed[unknown.variable.name] = has_inputs if deps is None else any(d.causality == "input" for d in deps)
+    def bound(x):
+        return None if x is None else float(x)
+    return {v.name: VarInfo(v.causality, v.type, v.variability, feed.get(v.name), bound(v.min), bound(v.max))
+            for v in md.modelVariables}
+
+
+def _info(t) -> VarInfo:
+    return t if isinstance(t, VarInfo) else VarInfo(*t)
+
+
+#: FMI type -> (does a TOML value fit, what is allowed)
+def _fits(value: Any, fmi_type: str) -> tuple[bool, str]:
+    if fmi_type == "Boolean":
+        return isinstance(value, bool), "true or false"
+    if fmi_type in ("Integer", "Enumeration"):
+        return isinstance(value, int) and not isinstance(value, bool), "an integer (no decimal point)"
+    if fmi_type == "Real":
+        return _is_number(value), "a number"
+    if fmi_type == "String":
+        return isinstance(value, str), "a string in quotes"
+    return False, f"nothing (type {fmi_type} is not supported)"
+
+
+def _outside(value: float, info: VarInfo) -> str | None:
+    """What is allowed, if ``value`` is outside the variable's declared range."""
+    if (info.min is not None and value < info.min) or (info.max is not None and value > info.max):
+        lo = "-inf" if info.min is None else f"{info.min:g}"
+        hi = "inf" if info.max is None else f"{info.max:g}"
+        return f"allowed [{lo}, {hi}] (the range the FMU declares)"
+    return None
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value)
+
+
+def check_against_fmus(sc: Scenario, variables: dict[str, dict[str, tuple]], source: str) -> None:
+    """Check the scenario against the FMUs' variables: ``variables[instance][name]`` is a
+    :class:`VarInfo` (:func:`variable_table`) or a ``(causality, type)`` pair (then
+    variabilities and output dependencies are not checked).
 
     Raises
     ------
     ScenarioError
-        Listing unknown variables, connections that are not output -> input or whose unit suffixes
-        differ, events on variables that are neither inputs nor tunable parameters, unknown parameters.
+        Listing unknown variables, connections that are not Real output -> Real input or whose
+        unit suffixes differ, events on variables that are neither inputs nor parameters, on a
+        fixed parameter after the start, on a type they cannot set or with a value that does
+        not fit it, parameters that are not parameters or whose value does not fit the FMI
+        type (no coercion), outputs that cannot be recorded, monitored variables that are not
+        Real outputs, tolerances of variables that are not monitored, and output sizes beyond
+        :data:`MAX_OUTPUT_VALUES`.
     """
     probs = []
+    tables = {inst: {k: _info(v) for k, v in t.items()} for inst, t in variables.items()}
+    t0 = sc.scenario.start_time_s
 
-    def look(where: str, ref: str):
+    def look(where: str, ref: str, what: str | None = None) -> VarInfo | None:
         inst, var = ref.split(".", 1)
-        table = variables.get(inst, {})
+        table = tables.get(inst, {})
         if var not in table:
             close = sorted(n for n in table if n.split("_")[0] == var.split("_")[0])[:6]
-            probs.append(f"{where}={ref!r}: component {inst!r} has no variable {var!r}"
+            probs.append(f"{what or f'{where}={ref!r}'}: component {inst!r} has no variable {var!r}"
                          + (f" (similar: {close})" if close else ""))
             return None
         return table[var]
@@ -367,28 +596,96 @@ def check_against_fmus(sc: Scenario, variables: dict[str, dict[str, tuple[str, s
     for i, c in enumerate(sc.connections):
         a = look(f"connections[{i}].from", c.source)
         b = look(f"connections[{i}].to", c.target)
-        if a and a[0] != "output":
-            probs.append(f"connections[{i}].from={c.source!r} is a {a[0]}, allowed: an output")
-        if b and b[0] != "input":
-            probs.append(f"connections[{i}].to={c.target!r} is a {b[0]}, allowed: an input")
+        if a and a.causality != "output":
+            probs.append(f"connections[{i}].from={c.source!r} is a {a.causality}, allowed: an output")
+        if b and b.causality != "input":
+            probs.append(f"connections[{i}].to={c.target!r} is a {b.causality}, allowed: an input")
+        for key, ref, v in (("from", c.source, a), ("to", c.target, b)):
+            if v and v.type != "Real":
+                probs.append(f"connections[{i}].{key}={ref!r} is {v.type}; allowed: a Real variable (only Real "
+                             "variables are exchanged)")
         if a and b and unit_suffix(c.source) != unit_suffix(c.target):
             probs.append(f"connections[{i}]: unit mismatch {c.source!r} ({unit_suffix(c.source) or 'dimensionless'})"
                          f" -> {c.target!r} ({unit_suffix(c.target) or 'dimensionless'})")
     for i, e in enumerate(sc.events):
         v = look(f"events[{i}].variable", e.variable)
-        if v and v[0] not in ("input", "parameter"):
-            probs.append(f"events[{i}].variable={e.variable!r} is a {v[0]}, allowed: an input or a parameter")
-        if v and e.unit != "si":
+        if v is None:
+            continue
+        if v.causality not in ("input", "parameter"):
+            probs.append(f"events[{i}].variable={e.variable!r} is a {v.causality}, allowed: an input or a parameter")
+            continue
+        at_start = e.action == "set" and e.time_s <= t0
+        if v.causality == "parameter" and v.variability in ("fixed", "constant") and not at_start:
+            probs.append(f"events[{i}].variable={e.variable!r} (action={e.action!r} at t={e.time_s:g} s) is a "
+                         f"parameter with variability={v.variability!r}: FMI allows no change after "
+                         "initialization; allowed: an input, a tunable parameter, or a 'set' at the start time")
+        if v.type in ("Integer", "Enumeration"):
+            if e.action == "ramp" or not float(e.value).is_integer() or e.unit != "si":
+                probs.append(f"events[{i}].variable={e.variable!r} is an Integer: allowed action 'set' or 'step' "
+                             f"with a whole value in SI, got action={e.action!r}, value={e.value!r}, unit={e.unit!r}")
+        elif v.type != "Real":
+            probs.append(f"events[{i}].variable={e.variable!r} is a {v.type}; allowed: a Real or Integer variable "
+                         f"(set a {v.type} parameter in components.{e.variable.split('.', 1)[0]}.parameters)")
+        if e.unit != "si":
             want = _VALUE_UNITS[e.unit][0]
             if unit_suffix(e.variable) != want:
                 probs.append(f"events[{i}]: unit={e.unit!r} converts to {want!r} but {e.variable!r} has "
                              f"{unit_suffix(e.variable) or 'no unit'}")
+        if e.action in ("set", "ramp"):  # (a step's result depends on the value then)
+            allowed = _outside(e.si_value(), v)
+            if allowed:
+                probs.append(f"events[{i}].value={e.value!r} ({e.si_value():.6g} SI) for {e.variable!r}: {allowed}")
     for name, comp in sc.components.items():
-        for k in comp.si_parameters():
-            v = look(f"components.{name}.parameters", f"{name}.{k}")
-            if v and v[0] != "parameter":
-                probs.append(f"components.{name}.parameters.{k} is a {v[0]}, allowed: a parameter")
-    for v in sc.outputs.variables + sc.master.monitored + list(sc.master.tolerances):
-        look("outputs/monitored/tolerances", v)
+        for key, value in comp.parameters.items():
+            si, factor = si_parameter_name(key) if _is_number(value) else (key, 1.0)
+            v = look(f"components.{name}.parameters", f"{name}.{si}",
+                     f"components.{name}.parameters.{key}" + (f" (in SI: {si})" if si != key else ""))
+            if v is None:
+                continue
+            if v.causality != "parameter":
+                probs.append(f"components.{name}.parameters.{key} is a {v.causality}, allowed: a parameter")
+                continue
+            ok, allowed = _fits(value, v.type)
+            if factor != 1.0 and v.type != "Real":
+                ok, allowed = False, f"an {v.type} parameter takes no thesis-unit key; use {si}"
+            if not ok:
+                probs.append(f"components.{name}.parameters.{key}={_shown(value)}: {name}.{si} is a {v.type} "
+                             f"parameter; allowed {allowed}")
+            elif _is_number(value):
+                allowed = _outside(float(value) * factor, v)
+                if allowed:
+                    probs.append(f"components.{name}.parameters.{key}={_shown(value)}"
+                                 + (f" ({float(value) * factor:.6g} {unit_suffix(si)[1:]})" if factor != 1.0 else "")
+                                 + f": {allowed}")
+    for v in sc.outputs.variables:
+        info = look("outputs.variables", v)
+        if info and info.type not in ("Real", "Integer", "Boolean"):
+            probs.append(f"outputs.variables: {v!r} is a {info.type}; allowed: Real, Integer or Boolean variables")
+    for v in sc.master.monitored:
+        info = look("master.monitored", v)
+        if info and (info.causality != "output" or info.type != "Real"):
+            probs.append(f"master.monitored: {v!r} is a {info.type} {info.causality}; allowed: a Real output")
+    for v in sc.master.tolerances:
+        look("master.tolerances", v)
+    # the tolerances of the default monitored variables, now that the dependencies are known
+    if not sc.master.monitored and sc.master.tolerances:
+        sources = [c.source for c in sc.connections]
+        infos = {s: tables.get(s.split(".", 1)[0], {}).get(s.split(".", 1)[1]) for s in sources}
+        if all(i is not None and i.feedthrough is not None for i in infos.values()):
+            allowed = set(default_monitored([(c.source, c.target) for c in sc.connections],
+                                            lambda s: infos[s].feedthrough))
+            if sc.master.mode == "variable_no_rollback":
+                allowed |= set(sources)
+            for k in sc.master.tolerances:
+                if k in infos and k not in allowed:
+                    probs.append(f"master.tolerances.{k!r}: not monitored by default (the default monitors "
+                                 "the states no jumping signal drives, see docs/scenarios.md); monitored by default: "
+                                 f"{sorted(allowed)}; name it in master.monitored to monitor it")
+    n_cols = len(sc.outputs.variables) or sum(1 for t in tables.values() for i in t.values()
+                                              if i.causality == "output" and i.type in ("Real", "Integer", "Boolean"))
+    values = sc.output_rows() * (n_cols + 1)
+    if values > MAX_OUTPUT_VALUES:
+        probs.append(f"outputs: {sc.output_rows()} rows x {n_cols + 1} columns = {values:.3g} values; allowed at most "
+                     f"{MAX_OUTPUT_VALUES:.0e} (fewer outputs.variables, a longer interval_s or a shorter run)")
     if probs:
         raise ScenarioError(source, probs)

@@ -55,7 +55,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .scenario import Scenario, ScenarioError, check_against_fmus, load_scenario
+from .scenario import Scenario, ScenarioError, check_against_fmus, load_scenario, variable_table
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -211,8 +211,7 @@ def ssp_content(scenario_path: str | Path, fmu_dir: str | Path | None = None,
     paths = _fmus(sc, source, Path(fmu_dir) if fmu_dir is not None else None)
     mds = {name: read_model_description(str(p), validate=False) for name, p in paths.items()}
     variables = {name: {v.name: v for v in md.modelVariables} for name, md in mds.items()}
-    check_against_fmus(sc, {n: {k: (v.causality, v.type) for k, v in vs.items()}
-                            for n, vs in variables.items()}, source)
+    check_against_fmus(sc, {name: variable_table(md) for name, md in mds.items()}, source)
 
     # -- the parameter sets: scenario parameters, start-time events, initial links
     params: dict[str, dict[str, Any]] = {n: dict(c.si_parameters()) for n, c in sc.components.items()}

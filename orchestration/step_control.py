@@ -131,3 +131,37 @@ def next_stop(t_ticks: int, h_ticks: int, stops: list[int]) -> int:
     end = t_ticks + h_ticks
     k = bisect_right(stops, t_ticks)  # the first stop after t_ticks
     return min(end, stops[k]) if k < len(stops) else end
+
+
+
+def default_monitored(connections, feeds_through) -> list[str]:
+    """The coupling variables of the error estimate when the scenario names none.
+
+    ``connections`` are ``("instance.output", "instance.input")`` pairs; ``feeds_through(source)``
+    says whether that output depends directly on an input of its FMU (its ``<ModelStructure>``
+    dependencies; an output without a declared dependency list depends on every input, FMI 2.0
+    section 3.4).
+
+    The rule: monitor the outputs that are states two integrations away from any signal that
+    can jump -- the connection sources that do not feed through, of FMUs none of whose inputs
+    is driven by an output that feeds through.  In the loops of this project: the plant's
+    outputs (driven by the actuators' positions), not the actuators' (driven by the
+    controller's commands), not the controller's commands or the sensor's measurements.  Why:
+    an output that feeds through (a controller's command, a sensor's measurement) is an
+    algebraic function of its FMU's inputs, the reference commands and the sensor noise among
+    them; it jumps at events, at every noise sample and whenever a limit of the law starts or
+    stops binding, inside a step as much as at its start, and its step-doubling estimate then
+    does not shrink with the step: it drives the step to ``h_min_s`` and stops the run
+    ("the error tolerance cannot be met").  A state driven by such a signal (an actuator's
+    position) has a kink there, whose estimate shrinks only like h (not h^2, as the
+    estimate assumes) and still stops the run under a chattering command.  The error those
+    signals make reaches the states they drive, where the norm sees it.  If no source
+    qualifies, the sources that do not feed through are monitored, else every source (the
+    zero-dynamics loop: the controller feeds the plant directly).  The result is sorted (the
+    order of the terms of the norm)."""
+    conns = list(connections)
+    sources = sorted({s for s, _ in conns})
+    states = [s for s in sources if not feeds_through(s)]
+    driven_by_jumps = {t.split(".", 1)[0] for s, t in conns if feeds_through(s)}
+    smooth = [s for s in states if s.split(".", 1)[0] not in driven_by_jumps]
+    return smooth or states or sources

@@ -84,8 +84,8 @@ def test_ranges_where_limits_exist(model_descriptions):
     assert v["choking_ratio"] == (0.0, 1.0)
     assert v["velocity_m_s"] == (None, None)
     a = {x.name: _range(x) for x in model_descriptions[ACTUATOR].modelVariables}
-    assert a["elevator_rad"] == pytest.approx((-15 * DEG, 15 * DEG), rel=1e-15)
-    assert a["fuel_air_ratio"] == (0.1, 1.1)
+    # the actuator's positions declare no range: their travel is a parameter
+    assert a["elevator_rad"] == (None, None) and a["fuel_air_ratio"] == (None, None)
     assert a["elevator_rate_limit_rad_s"] == (0.0, None)
 
 

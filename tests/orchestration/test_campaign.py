@@ -94,7 +94,7 @@ def _stable(rows: list[dict]) -> list[dict]:
 # schema (no FMU)
 @pytest.mark.parametrize("snippet, message", [
     ('[[campaign.dispersions]]\nparameter = "plant.drag_multiplier"\ndistribution = "normal"\nmean = 1.0\n',
-     r"campaign.dispersions.2: Value error, distribution='normal' needs mean, std; missing std"),
+     r"campaign.dispersions.2: distribution='normal' needs mean, std; missing std"),
     ('[[campaign.dispersions]]\nparameter = "plant.drag_multiplier"\ndistribution = "normal"\nmean = 1.0\nstd = -0.1\n',
      r"std=-0.1: allowed std > 0"),
     ('[[campaign.dispersions]]\nparameter = "plant.drag_multiplier"\ndistribution = "uniform"\nlow = 1.1\nhigh = 0.9\n',

@@ -45,9 +45,10 @@ FMU_ERROR_TABLE = [
     ({"init_mach = 8.89": "init_mach = 8.89\nvehicle_parameters_json = 5"},
      ["components.plant.parameters.vehicle_parameters_json=5", "String parameter", "allowed a string in quotes"]),
     ({"variant = 0": "variant = 0\nobserver_init_deg = 1.0"},
-     ["components.controller.parameters", "observer_init_rad", "has no variable"]),
+     ["components.controller.parameters.observer_init_deg (in SI: observer_init_rad): component 'controller' has "
+      "no variable 'observer_init_rad'"]),
     ({"init_mach = 8.89": "init_mach = 8.89\ninit_machh = 8.9"},
-     ["components.plant.parameters='plant.init_machh'", "has no variable 'init_machh'", "similar: ["]),
+     ["components.plant.parameters.init_machh: component 'plant' has no variable 'init_machh'", "similar: ["]),
     ({"init_mach = 8.89": "init_mach = 8.89\nmach = 8.9"},
      ["components.plant.parameters.mach is a output", "allowed: a parameter"]),
     # events: inputs or tunable parameters after the start; types they can set
@@ -76,6 +77,13 @@ FMU_ERROR_TABLE = [
       '[master.tolerances]\n"controller.elevator_cmd_rad" = { atol = 1e-6 }\n'},
      ["master.tolerances.'controller.elevator_cmd_rad'", "not monitored by default", "plant.mach",
       "name it in master.monitored"]),
+    # the ranges the FMUs declare
+    ({"init_mach = 8.89": "init_mach = 12.5"},
+     ["components.plant.parameters.init_mach=12.5", "allowed [8, 12] (the range the FMU declares)"]),
+    ({"init_altitude_ft = 104007.0": "init_altitude_ft = 150000.0"},
+     ["components.plant.parameters.init_altitude_ft=150000.0 (45720 m)", "allowed [25908, 41148]"]),
+    (_event("controller.k2_1_s", value="-1.0"),
+     ["events[1].value=-1.0", "'controller.k2_1_s'", "allowed [0, inf]"]),
     # bounded resources: rows x columns
     ({"interval_s = 0.1": "interval_s = 1e-5"},
      ["outputs: 6000001 rows x 23 columns", "1.38e+08 values", "allowed at most 1e+08"]),

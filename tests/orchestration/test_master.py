@@ -156,8 +156,9 @@ def test_gauss_seidel_and_jacobi_both_work_and_differ(slave_fmus):
     ja = max_error(slave_fmus, mode="fixed", exchange="jacobi", fixed_step_s=0.01)
     assert gs < 0.02 and ja < 0.04
     assert gs < ja
-    for exchange in ("gauss_seidel", "jacobi"):
-        assert max_error(slave_fmus, exchange=exchange, rtol=1e-5, atol=1e-5) < 2e-3
+    for exchange in ("gauss_seidel", "jacobi"):  # the norm over both coupling variables (the
+        # default monitors lag.x only: gain.y feeds through), which sees Jacobi's extra delay
+        assert max_error(slave_fmus, exchange=exchange, rtol=1e-5, atol=1e-5, monitored=("gain.y", "lag.x")) < 2e-3
 
 
 def test_the_exchange_order_steps_the_lag_before_the_feedthrough_gain(slave_fmus):

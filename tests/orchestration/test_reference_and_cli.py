@@ -99,9 +99,47 @@ def test_reference_setup_refuses_what_it_cannot_follow(tmp_path, changes, match)
 def test_compare_of_a_run_with_itself_is_zero(short_reference, capsys):
     _, out = short_reference
     assert cli.main(["compare", str(out), str(out), "--json"]) == 0
-    rows = json.loads(capsys.readouterr().out)
+    rep = json.loads(capsys.readouterr().out)
+    rows = rep["columns"]
     assert {r["column"] for r in rows} >= {"plant.mach", "plant.alpha_rad"}
     assert all(r["max_abs_diff"] == 0.0 for r in rows)
+    assert rep["ranges_differ"] is False and rep["time_range_s"]["common"] == [0.0, pytest.approx(4.0)]
+
+
+def _run_folder(path: Path, t_end_s: float, completed: bool, stop_reason: str) -> Path:
+    from orchestration.results import ResultWriter
+    w = ResultWriter(path, "results", ["plant.alpha_rad", "plant.mach"])
+    for k in range(int(round(t_end_s / 0.5)) + 1):
+        w.record(0.5 * k, [0.01 * k, 8.89])
+    w.close({"results_base": "results", "completed": completed, "stop_reason": stop_reason})
+    return path
+
+
+def test_compare_flags_runs_whose_time_ranges_differ(tmp_path, capsys):
+    """A run that stopped at 2 s against one that reached 4 s: compared on [0, 2] s, said so with
+    both ranges and why the short one stopped, exit status 3 (also with --json)."""
+    a = _run_folder(tmp_path / "a", 4.0, True, "stop time reached")
+    b = _run_folder(tmp_path / "b", 2.0, False, "fmi2Discard at t=2.1 s: alpha outside the envelope")
+    assert cli.main(["compare", str(a), str(b)]) == 3
+    printed = capsys.readouterr()
+    err = printed.err.splitlines()
+    assert err[0] == (f"hsv-cosim compare: the time ranges differ: {a} [0, 4] s, {b} [0, 2] s; compared on the "
+                      "common range [0, 2] s only")
+    assert err[1] == f"  {b} did not complete: fmi2Discard at t=2.1 s: alpha outside the envelope"
+    assert "in [0, 2] s" in printed.out and "plant.alpha_rad" in printed.out
+    assert cli.main(["compare", str(b), str(a), "--json"]) == 3
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["ranges_differ"] is True and rep["time_range_s"] == {"a": [0.0, 2.0], "b": [0.0, 4.0],
+                                                                    "common": [0.0, 2.0]}
+    assert rep["completed"] == {"a": False, "b": True}
+    assert {r["column"]: r["max_abs_diff"] for r in rep["columns"]} == {"plant.alpha_rad": 0.0, "plant.mach": 0.0}
+
+
+def test_compare_refuses_what_is_not_a_run_folder(tmp_path, capsys):
+    a = _run_folder(tmp_path / "a", 1.0, True, "stop time reached")
+    assert cli.main(["compare", str(a), str(tmp_path / "nothing")]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line == f"hsv-cosim compare: {tmp_path / 'nothing'}: no metadata.json: not a run folder (hsv-cosim run/reference -o DIR)"
 
 
 def test_compare_runs_only_where_both_have_values():
@@ -150,3 +188,8 @@ def test_the_cosimulation_agrees_with_the_reference(short_reference, tmp_path, h
     assert d["plant.mach"] < 1e-4
     assert d["plant.alpha_rad"] / DEG < 0.02
     assert d["plant.flight_path_angle_rad"] / DEG < 0.01
+    # the rows at the command's instant (2 s) are written the same way: the values from then on
+    # (the limit-aware law's "Mach command limited" flag is set from 2 s on in both)
+    k = int(np.flatnonzero(np.isclose(a["time_s"], 2.0))[0])
+    assert a["controller.limit_flags"][k] == b["controller.limit_flags"][k] != a["controller.limit_flags"][k - 1]
+    assert d["controller.limit_flags"] == 0.0

@@ -273,3 +273,40 @@ def test_a_read_only_output_folder_is_refused_before_the_run(tmp_path, hsv_fmu_d
     assert "allowed: a folder this user can create and write to" in line
     assert list(read_only_dir.iterdir()) == []
     assert time.perf_counter() - t0 < 30.0  # refused, not run (the run is 60 s of flight)
+
+
+def test_the_files_of_an_earlier_run_are_replaced(tmp_path, hsv_fmu_dir):
+    """A second run into the same folder (CSV only, shorter) is what the folder then holds: the
+    earlier .npz, which load_results would prefer, is gone."""
+    out = tmp_path / "out"
+    assert run_scenario(_scenario(tmp_path, 2.0), out, fmu_dir=hsv_fmu_dir, progress=False).completed
+    assert (out / "results.npz").is_file()
+    csv_only = tmp_path / "csv_only.toml"
+    csv_only.write_text(_scenario(tmp_path, 1.0).read_text().replace('file = "results"',
+                                                                    'file = "results"\nformats = ["csv"]'))
+    assert run_scenario(csv_only, out, fmu_dir=hsv_fmu_dir, progress=False).completed
+    assert not (out / "results.npz").exists()
+    data, meta = load_results(out)
+    assert data["time_s"][-1] == pytest.approx(1.0) and data["time_s"].size == 11 and meta["stop_time_s"] == 1.0
+
+
+def test_ctrl_c_in_the_reference_is_recorded(tmp_path):
+    """``hsv-cosim reference`` integrates the whole run before it writes a row: a Ctrl-C there
+    is recorded in the metadata (interrupted, not completed) with exit 130 and no traceback."""
+    sc = _scenario(tmp_path, 600.0)
+    out = tmp_path / "ref"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestration.cli", "reference", str(sc), "-o", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        _wait(proc, lambda: (out / "metadata.json").is_file())
+        time.sleep(0.5)
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = _finish(proc)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130 and "Traceback" not in stderr, stderr[-3000:]
+    meta = _metadata(out)
+    assert meta["completed"] is False and meta["interrupted"] is True
+    assert meta["stop_reason"].startswith("interrupted by the user (Ctrl-C)")

@@ -56,8 +56,14 @@ def _with_default_master(path: Path, tmp_path: Path) -> Path:
     return out
 
 
+#: the sensor scenario's 60 s take about 20 s (its noise, a new sample every 10 ms, keeps the steps
+#: short with its own tolerances too); the others about 15 s together
+_SLOW = {"thesis_mach_tracking_sensors"}
+
+
 @pytest.mark.integration
-@pytest.mark.parametrize("path", SINGLE_RUNS, ids=[p.stem for p in SINGLE_RUNS])
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem in _SLOW else p
+                                  for p in SINGLE_RUNS], ids=[p.stem for p in SINGLE_RUNS])
 def test_the_default_master_runs_the_scenario(path, tmp_path, hsv_fmu_dir):
     """Validated against the FMUs and run for its first 60 s with the documented defaults of
     [master]: the default error norm monitors the plant's outputs only (the controller's

@@ -87,3 +87,20 @@ def test_weighted_rms_with_per_variable_tolerances():
 def test_bad_parameters(kw, match):
     with pytest.raises(ValueError, match=match):
         StepControlParams(**kw)
+
+
+def test_default_monitored_takes_the_states_no_jumping_signal_drives():
+    """The rule of the default error norm on the loops of the shipped scenarios: plant ->
+    (sensor ->) controller -> actuator -> plant monitors the plant's outputs only; the
+    zero-dynamics loop (controller -> plant directly) still the plant's; every source only if
+    every source feeds through."""
+    from orchestration.step_control import default_monitored
+    feed = {"controller.elevator_cmd_rad", "sensor.mach_meas"}.__contains__
+    loop = [("actuator.elevator_rad", "plant.elevator_rad"), ("plant.mach", "sensor.mach"),
+            ("sensor.mach_meas", "controller.mach"), ("actuator.elevator_rad", "controller.elevator_rad"),
+            ("controller.elevator_cmd_rad", "actuator.elevator_cmd_rad")]
+    assert default_monitored(loop, feed) == ["plant.mach"]
+    zero_dynamics = [("controller.elevator_cmd_rad", "plant.elevator_rad"), ("plant.mach", "controller.mach")]
+    assert default_monitored(zero_dynamics, feed) == ["plant.mach"]
+    algebraic = [("controller.elevator_cmd_rad", "sensor.mach"), ("sensor.mach_meas", "controller.mach")]
+    assert default_monitored(algebraic, feed) == ["controller.elevator_cmd_rad", "sensor.mach_meas"]
