@@ -41,11 +41,19 @@ CHUNK_S = 5.0
 
 @dataclass(frozen=True)
 class Command:
-    """A reference command from ``time_s`` on."""
+    """A reference command from ``time_s`` on: the values at ``time_s`` and their rates (a
+    ramp; 0: held)."""
 
     time_s: float
     mach: float
     gamma_rad: float = 0.0
+    mach_rate_1_s: float = 0.0
+    gamma_rate_rad_s: float = 0.0
+
+    def at(self, t: float) -> tuple[float, float]:
+        """(M_r, gamma_r) at time ``t`` (>= ``time_s``)."""
+        dt = t - self.time_s
+        return self.mach + self.mach_rate_1_s * dt, self.gamma_rad + self.gamma_rate_rad_s * dt
 
 
 @dataclass(frozen=True)
@@ -160,7 +168,7 @@ class ClosedLoop:
     def control(self, t: float, z: np.ndarray, cmd: Command | None = None):
         cmd = cmd or self.command(t)
         if self.n_controller:
-            out, _ = self.controller_rhs(z, cmd)
+            out, _ = self.controller_rhs(z, cmd, t)
             return self.measurement(z).mach, out.law
         x = z[:N_STATES]
         a = self.plant._atmosphere(float(x[_S.ALTITUDE]))[3]
@@ -169,13 +177,13 @@ class ClosedLoop:
         out = self.controller.evaluate(mach, gamma, float(x[_S.ALPHA]), float(x[_S.PITCH_RATE]),
                                        float(x[_S.ALTITUDE]),
                                        (float(x[_S.ETA1]), float(x[_S.ETA2]), float(x[_S.ETA3])),
-                                       cmd.mach, cmd.gamma_rad, phi_measured=float(z[N_STATES + 1]))
+                                       *cmd.at(t), phi_measured=float(z[N_STATES + 1]))
         return mach, out
 
-    def controller_rhs(self, z: np.ndarray, cmd: Command):
+    def controller_rhs(self, z: np.ndarray, cmd: Command, t: float):
         """A stateful controller's output and state derivative at z."""
         self.controller.set_state_vector(z[N_Z:])
-        out, zc_dot = self.controller.rhs(self.measurement(z), cmd.mach, cmd.gamma_rad)
+        out, zc_dot = self.controller.rhs(self.measurement(z), *cmd.at(t))
         self.last_output = out
         return out, zc_dot
 
@@ -184,7 +192,7 @@ class ClosedLoop:
         self.last_t = t
         dz = np.empty(self.n_z)
         if self.n_controller:
-            full, zc_dot = self.controller_rhs(z, cmd)
+            full, zc_dot = self.controller_rhs(z, cmd, t)
             out = full.law
             dz[N_Z:] = zc_dot
         else:
@@ -312,7 +320,8 @@ def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParamet
         cmd = loop.command(ti)
         m, out = loop.control(ti, zi, cmd)
         mach[i], de_c[i], phi_c[i] = m, out.elevator_cmd_rad, out.fuel_air_ratio_cmd
-        ar[i], qr[i], fl[i], mr[i], gr[i] = out.alpha_ref_rad, out.q_ref_rad_s, out.flags, cmd.mach, cmd.gamma_rad
+        ar[i], qr[i], fl[i] = out.alpha_ref_rad, out.q_ref_rad_s, out.flags
+        mr[i], gr[i] = cmd.at(ti)
         if ctrl_cols:
             lo = loop.last_output
             for k, v in zip(_CONTROLLER_COLUMNS, (lo.mach_ref_shaped, lo.gamma_ref_shaped_rad,

@@ -639,22 +639,38 @@ def reference_setup(sc: Scenario, source: str):
                      f"{plant_p['init_flight_path_angle_rad']}: the reference trims in level flight")
     ctrl = names["controller"]
     mach0 = float(plant_p.get("init_mach", 8.89))
-    values = {"mach_ref": mach0, "gamma_ref_rad": 0.0}
-    times: dict[float, dict[str, float]] = {}
+    # each command as a piecewise-linear function of time: (value, rate) from each breakpoint on
+    # (set and step: a jump, rate 0; ramp: the rate to the target, then 0 from its end on)
+    pieces: dict[str, list[tuple[float, float, float]]] = {"mach_ref": [(0.0, mach0, 0.0)],
+                                                            "gamma_ref_rad": [(0.0, 0.0, 0.0)]}
+
+    def value_at(var: str, t: float) -> float:
+        t0, v0, r0 = [p for p in pieces[var] if p[0] <= t][-1]
+        return v0 + r0 * (t - t0)
+
     for i, e in sorted(enumerate(sc.events), key=lambda ie: ie[1].time_s):
         inst, var = e.variable.split(".", 1)
-        if inst != ctrl or var not in values:
+        if inst != ctrl or var not in pieces:
             probs.append(f"events[{i}] on {e.variable!r}: the reference only follows {ctrl}.mach_ref and "
                          f"{ctrl}.gamma_ref_rad")
             continue
+        now = value_at(var, e.time_s)
+        lst = [p for p in pieces[var] if p[0] < e.time_s]
         if e.action == "ramp":
-            probs.append(f"events[{i}]: action='ramp' is not followed by the reference (only set and step)")
-            continue
-        values[var] = e.si_value() if e.action == "set" else values[var] + e.si_value()
-        times[e.time_s] = dict(values)
+            rate = (e.si_value() - now) / e.duration_s
+            lst += [(e.time_s, now, rate), (e.time_s + e.duration_s, e.si_value(), 0.0)]
+        else:
+            lst.append((e.time_s, e.si_value() if e.action == "set" else now + e.si_value(), 0.0))
+        pieces[var] = lst
     if probs:
         raise ScenarioError(source, probs)
-    commands = tuple(Command(t, v["mach_ref"], v["gamma_ref_rad"]) for t, v in sorted(times.items()))
+
+    def rate_at(var: str, t: float) -> float:
+        return [p for p in pieces[var] if p[0] <= t][-1][2]
+
+    breaks = sorted({p[0] for lst in pieces.values() for p in lst})
+    commands = tuple(Command(t, value_at("mach_ref", t), value_at("gamma_ref_rad", t), rate_at("mach_ref", t),
+                             rate_at("gamma_ref_rad", t)) for t in breaks)
     gains = tuple(float(ctrl_p.get(f"k{j}_1_s", DEFAULT_GAINS[j - 1])) for j in (1, 2, 3, 4))
     variant = "thesis" if int(ctrl_p.get("variant", 0)) == 1 else "exact"
     from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS, build_controller

@@ -84,8 +84,6 @@ def test_reference_setup_follows_the_controller_settings(tmp_path):
       "[components.actuator]\nfmu = \"actuator\"\n[components.actuator.parameters]\nelevator_bandwidth_rad_s = 5.0"},
      r"actuator.parameters.elevator_bandwidth_rad_s: the reference uses the Table 2.1 actuators"),
     ({"init_mode = 0": "init_mode = 1"}, r"init_mode=1: the reference starts on the trim"),
-    ({"action = \"set\"\nvalue = 8.89": "action = \"ramp\"\nduration_s = 10.0\nvalue = 8.9"},
-     r"action='ramp' is not followed by the reference"),
     ({"init_mach = 8.89": "init_mach = 8.89\nflexible = false"},
      r"plant.parameters.flexible: not followed by the reference"),
 ])
@@ -94,6 +92,28 @@ def test_reference_setup_refuses_what_it_cannot_follow(tmp_path, changes, match)
     sc, _ = load_scenario(sc_path)
     with pytest.raises(ScenarioError, match=match):
         reference_setup(sc, str(sc_path))
+
+
+def test_the_reference_follows_ramps_as_the_master_does(tmp_path):
+    """A ramp event becomes piecewise-linear commands (value and rate at each breakpoint); the
+    reference and the co-simulation then agree on a ramped flight-path command."""
+    ramp = ('[[events]]\ntime_s = 1.0\nvariable = "controller.gamma_ref_rad"\naction = "ramp"\n'
+            'duration_s = 2.0\nvalue = 0.2\nunit = "deg"\n\n[master]')
+    sc_path = _scenario(tmp_path, {"stop_time_s = 60.0": "stop_time_s = 6.0", "[master]": ramp})
+    sc, _ = load_scenario(sc_path)
+    case, _, _ = reference_setup(sc, str(sc_path))
+    g = 0.2 * np.pi / 180.0
+    assert [(c.time_s, c.gamma_rad, c.gamma_rate_rad_s) for c in case.commands] == [
+        (0.0, 0.0, 0.0), (1.0, 0.0, pytest.approx(g / 2.0)), (3.0, pytest.approx(g), 0.0)]
+    assert case.commands[1].at(2.0)[1] == pytest.approx(g / 2.0)
+    ref_out, run_out = tmp_path / "ref", tmp_path / "run"
+    assert cli.main(["reference", str(sc_path), "-o", str(ref_out)]) == 0
+    assert cli.main(["run", str(sc_path), "-o", str(run_out), "--quiet"]) == 0
+    a, _ = load_results(ref_out)
+    b, _ = load_results(run_out)
+    gam = "plant.flight_path_angle_rad"
+    assert np.max(np.abs(a[gam] - b[gam])) < 1e-3 * np.pi / 180.0
+    assert np.max(b[gam]) > 0.02 * np.pi / 180.0  # the ramp moved the vehicle
 
 
 def test_compare_of_a_run_with_itself_is_zero(short_reference, capsys):
