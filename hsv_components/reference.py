@@ -35,8 +35,11 @@ _S = StateIndex
 N_Z = N_STATES + 2
 #: first trial step after a command switch [s] (the default guess can be a second or more)
 FIRST_STEP_S = 1e-3
-#: longest stretch integrated in one solve_ivp call [s] (what a failure can lose)
+#: longest stretch integrated in one solve_ivp call [s]
 CHUNK_S = 5.0
+#: a chunk whose integration meets a model error is integrated again in halves down to this
+#: length [s]: a run that stops on a model error keeps its rows up to at most this before it
+MIN_CHUNK_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -274,7 +277,9 @@ def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParamet
                                       + [1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 100.0][:loop.n_controller])
     events = loop.envelope_events()
     stop_reason, completed = "stop time reached", True
-    for a, b in zip(bounds[:-1], bounds[1:]):
+    chunks = list(zip(bounds[:-1], bounds[1:]))
+    while chunks:
+        a, b = chunks.pop(0)
         cmd = loop.command(a)
         pts = grid[(grid >= a) & (grid <= b)]
         if ts and pts.size and pts[0] <= ts[-1][-1]:
@@ -283,6 +288,11 @@ def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParamet
             sol = solve_ivp(loop.rhs, (a, b), z, method=method, t_eval=pts, args=(cmd,), rtol=case.rtol,
                             atol=atol, events=events, first_step=FIRST_STEP_S)
         except HsvError as exc:
+            if b - a > MIN_CHUNK_S:
+                # keep what can be kept: integrate the chunk again in halves, up to the error
+                m = 0.5 * (a + b)
+                chunks[:0] = [(a, m), (m, b)]
+                continue
             stop_reason = (f"plant or controller error at t={loop.last_t:.6g} s "
                            f"(in a trial step after t={ts[-1][-1] if ts else a:.6g} s): {exc}")
             completed = False

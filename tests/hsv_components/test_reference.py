@@ -77,3 +77,17 @@ def test_table_4_3_gains_lose_the_vehicle():
     assert not res.completed
     assert ("left the envelope" in res.stop_reason) or ("error" in res.stop_reason)
     assert res.t[-1] < 60.0
+
+
+def test_a_run_that_stops_on_a_model_error_keeps_its_rows():
+    """The thesis's law with a +0.5 deg flight-path step chokes the scramjet within a second
+    (the failure issue 10 started from): the result keeps every output row up to the error
+    (the chunk it happened in is integrated again in halves), and says why it stopped."""
+    case = ref.ReferenceCase("nmp_step", commands=(ref.Command(0.0, 8.89, 0.5 * DEG),), stop_time_s=5.0,
+                             output_interval_s=0.01, variant="exact")
+    r = ref.simulate(case)
+    assert not r.completed and "choking" in r.stop_reason
+    t_err = float(r.stop_reason.split("t=")[1].split(" s")[0])
+    assert 0.5 < t_err < 2.0
+    assert r.t.size > 10 and t_err - r.t[-1] <= ref.MIN_CHUNK_S + case.output_interval_s
+    assert np.allclose(np.diff(r.t), case.output_interval_s)
