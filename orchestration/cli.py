@@ -597,5 +597,20 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def entry() -> None:
+    """The console script: :func:`main`, then exit with its status.  Once a run has been
+    interrupted (130), a further Ctrl-C while the process winds down is ignored: the record is
+    written, and the status stays 130 rather than the signal's."""
+    try:
+        code = main()
+    except KeyboardInterrupt:  # a second Ctrl-C while the first one was being reported
+        print("hsv-cosim: interrupted by the user (Ctrl-C)", file=sys.stderr)
+        code = 130
+    if code == 130:
+        import signal
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()
