@@ -296,7 +296,7 @@ class HsvImcController(HsvSlave):
             self._capture_offset()
         self._build()
         if self.limit_aware:
-            self._ctrl.initialize(self._measurement())
+            self._ctrl.initialize(self._measurement(), self.mach_ref, self.gamma_ref_rad)
         self._evaluate(None)
 
     def step(self, current_time: float, step_size: float) -> bool:

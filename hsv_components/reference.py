@@ -152,7 +152,7 @@ class ClosedLoop:
         z[N_STATES] = self.trim.elevator_rad
         z[N_STATES + 1] = self.trim.fuel_air_ratio
         if self.n_controller:
-            self.controller.initialize(self.measurement(z))
+            self.controller.initialize(self.measurement(z), *self.command(0.0).at(0.0))
             z[N_Z:] = self.controller.state_vector()
         return z
 

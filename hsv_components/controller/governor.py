@@ -105,6 +105,10 @@ class GovernorSettings:
     altitude_protection: bool = True
     #: longest Heun substep of :meth:`CommandGovernor.advance` [s]
     substep_s: float = 0.01
+    #: start deadbands: a measured Mach / flight-path angle this close to the command at the
+    #: start is taken as on it (the noise and bias of a measurement are no step to shape)
+    start_deadband_mach: float = 0.01
+    start_deadband_gamma_rad: float = 0.1 * DEG
     #: gain k_a of the altitude track [1/s]; 0: off (the thesis's flight-path command alone)
     altitude_hold_gain_1_s: float = 0.01
     #: largest flight-path correction of the altitude track [rad]
@@ -117,7 +121,8 @@ class GovernorSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise ValueError(f"governor {name}={v!r} is not allowed: must be finite and > 0")
-        for name in ("altitude_hold_gain_1_s", "altitude_hold_limit_rad"):
+        for name in ("altitude_hold_gain_1_s", "altitude_hold_limit_rad", "start_deadband_mach",
+                     "start_deadband_gamma_rad"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"governor {name}={v!r} is not allowed: must be finite and >= 0")

@@ -185,16 +185,26 @@ class LimitAwareImc:
     #: length of the continuous state (observer xi, governor filter and altitude track)
     N_STATES = 8
 
-    def initialize(self, meas: Measurement) -> None:
+    def initialize(self, meas: Measurement, mach_ref: float | None = None,
+                   gamma_ref: float | None = None) -> None:
         """Start the internal states at a measured state: the observer by ``observer_init``,
-        the filter at rest on the measured Mach and flight-path angle."""
+        the filter at rest on the measured Mach and flight-path angle -- or on the command, where
+        the measurement lies within the start deadband of it (a measurement's noise and bias are
+        not a reference step to shape: started on a noisy gamma, the filter's ramp back to the
+        command would ask for alpha at dgamma_dot / G, 0.4 deg for 0.03 deg of noise)."""
         self._check(meas)
         p = self.law.prepare(meas.mach, meas.gamma_rad, meas.alpha_rad, meas.altitude_m, meas.eta_m)
         f = self.law.rates(p, meas.elevator_rad, meas.fuel_air_ratio)
         y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
         mode = self.settings.observer_init if self.settings.use_observer else "zero"
         self._xi = self.observer.initial_state(y, f, mode)
-        self._gov = self.governor.initial_state(meas.mach, meas.gamma_rad, meas.altitude_m)
+        g = self.governor.settings
+        m0, g0 = meas.mach, meas.gamma_rad
+        if mach_ref is not None and abs(m0 - mach_ref) <= g.start_deadband_mach:
+            m0 = float(mach_ref)
+        if gamma_ref is not None and abs(g0 - gamma_ref) <= g.start_deadband_gamma_rad:
+            g0 = float(gamma_ref)
+        self._gov = self.governor.initial_state(m0, g0, meas.altitude_m)
         self._y0, self._f0 = y, f
         self.law.reset()
         self._initialized = True
@@ -311,7 +321,7 @@ class LimitAwareImc:
         """The commands at the current internal state and measurements (no state change but
         the law's warm start)."""
         if not self._initialized:
-            self.initialize(meas)
+            self.initialize(meas, mach_ref, gamma_ref)
         else:
             self._check(meas)
         p, _ = self._prepare(meas)

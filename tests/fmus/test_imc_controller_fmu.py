@@ -151,7 +151,7 @@ def test_limit_aware_law_through_fmi_equals_the_library(open_fmu, truth_trim):
     ins["gamma_ref_rad"] = 0.3 * math.pi / 180.0
     h = open_fmu(IMC).initialize(**ins)
     lib = build_controller()
-    lib.initialize(_measurement(ins))
+    lib.initialize(_measurement(ins), 10.5, ins["gamma_ref_rad"])
     out = lib.output(_measurement(ins), 10.5, ins["gamma_ref_rad"])
     assert h.get("elevator_cmd_rad") == out.law.elevator_cmd_rad
     assert h.get("fuel_air_ratio_cmd") == out.law.fuel_air_ratio_cmd
@@ -278,7 +278,7 @@ def test_direct_feedthrough_without_a_step_and_without_a_trace(open_fmu, truth_t
     moved = dict(ins, alpha_rad=ins["alpha_rad"] + 1e-3)
     if limit_aware:
         lib = build_controller()
-        lib.initialize(_measurement(ins))
+        lib.initialize(_measurement(ins), ins["mach_ref"], ins["gamma_ref_rad"])
         lib.advance(_measurement(ins), ins["mach_ref"], 0.0, 0.01)
         expected = lib.output(_measurement(moved), ins["mach_ref"], 0.0).law.elevator_cmd_rad
     else:

@@ -240,3 +240,15 @@ def test_a_flight_path_step_is_shaped_and_flagged(trim_state):
     assert 0.0 < out.gamma_ref_shaped_rad < 0.05 * DEG  # 0.5 s into the shaped step
     assert out.gamma_command_limited_rad == pytest.approx(1.0 * DEG)
     assert isinstance(c, LimitAwareImc) and not out.limit_flags & LimitFlag.CEILING_ACTIVE
+
+
+def test_the_filter_starts_on_the_command_within_the_measurement_deadband(trim_state):
+    """A measured flight-path angle 0.03 deg off a 0 command (sensor noise) is not a step to
+    shape: the filter starts on the command (and no alpha is asked for); 0.3 deg off it is."""
+    tr, m = trim_state
+    c = build_controller()
+    c.initialize(m._replace(gamma_rad=0.03 * DEG, mach=m.mach + 0.004), tr.mach, 0.0)
+    s = c.state_vector()
+    assert s[5] == 0.0 and s[3] == tr.mach
+    c.initialize(m._replace(gamma_rad=0.3 * DEG), tr.mach, 0.0)
+    assert c.state_vector()[5] == pytest.approx(0.3 * DEG)
