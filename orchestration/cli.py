@@ -216,8 +216,7 @@ def cmd_model_mismatch(args) -> int:
     from hsv_components.model_mismatch import trajectory_mismatch
     out = {}
     for name, limit_aware in (("limit_aware", True), ("thesis_law", False)):
-        case = ref.thesis_mach_tracking("exact", output_interval_s=args.interval_s)
-        case = ref.ReferenceCase(**{**case.__dict__, "limit_aware": limit_aware})
+        case = ref.thesis_mach_tracking("exact", output_interval_s=args.interval_s, limit_aware=limit_aware)
         res = ref.simulate(case)
         out[name] = {"stop_reason": res.stop_reason, **trajectory_mismatch(res).to_dict()}
     if args.json:

@@ -70,8 +70,7 @@ def compare_laws(output_interval_s: float = 0.5) -> tuple[dict[str, Any], dict[s
     """Run both laws; returns (metrics per law, results per law)."""
     metrics, results = {}, {}
     for key, _, limit_aware in LAWS:
-        case = ref.thesis_mach_tracking("exact", output_interval_s=output_interval_s)
-        case = ref.ReferenceCase(**{**case.__dict__, "limit_aware": limit_aware})
+        case = ref.thesis_mach_tracking("exact", output_interval_s=output_interval_s, limit_aware=limit_aware)
         res = ref.simulate(case)
         results[key] = res
         metrics[key] = law_metrics(res)
