@@ -10,8 +10,9 @@ Capability flags: ``needsExecutionTool=false``, ``canGetAndSetFMUstate=true``,
 
 After the PythonFMU build, ``modelDescription.xml`` is patched from the slave's interface
 table (:mod:`hsv_fmu_support.model_description`: units, min/max, DefaultExperiment, output
-dependencies, InitialUnknowns), and the FMU is checked with ``fmpy.validation.validate_fmu``
-(a problem is an error).
+dependencies, InitialUnknowns), PythonFMU's prebuilt FMI library is replaced by the project's
+(``fmus/native/hsv_fmi2.c``, compiled by :mod:`native_build`: PythonFMU's corrupts the Python
+heap), and the FMU is checked with ``fmpy.validation.validate_fmu`` (a problem is an error).
 
 Cache: the SHA-256 of every source that goes into an FMU (the slave script, hsv_fmu_support,
 hsv_components' ``*.py`` and ``data/*.json``, this file, the requirements and the PythonFMU
@@ -51,6 +52,8 @@ _CACHE_SUFFIX = ".build.json"
 if str(HERE) not in sys.path:  # hsv_fmu_support is imported from here at build time
     sys.path.insert(0, str(HERE))
 from hsv_fmu_support.runtime import MANIFEST_NAME, package_files, package_hash  # noqa: E402
+from native_build import SOURCE as NATIVE_SOURCE  # noqa: E402
+from native_build import build_library, install_library  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -104,7 +107,8 @@ def _pythonfmu_version() -> str:
 
 def source_files(spec: FmuSpec) -> list[tuple[str, Path]]:
     """(name inside the FMU or build, path) of every file an FMU is built from."""
-    out = [(spec.script, HERE / spec.script), ("build.py", Path(__file__).resolve())]
+    out = [(spec.script, HERE / spec.script), ("build.py", Path(__file__).resolve()),
+           ("native_build.py", HERE / "native_build.py"), ("native/hsv_fmi2.c", NATIVE_SOURCE)]
     out += [(f"hsv_fmu_support/{p.relative_to(SUPPORT_DIR).as_posix()}", p)
             for p in package_files(SUPPORT_DIR)]
     out += [(f"hsv_components/{p.relative_to(LIBRARY_DIR).as_posix()}", p)
@@ -119,6 +123,7 @@ def source_hash(spec: FmuSpec) -> str:
         h.update(name.encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
     h.update(b"requirements\0" + requirements_text().encode())
     h.update(b"pythonfmu\0" + _pythonfmu_version().encode())
+    h.update(b"python\0" + sys.version.encode())  # the FMI library is compiled for it
     return h.hexdigest()
 
 
@@ -187,6 +192,7 @@ def build_fmu(spec: FmuSpec, dest_dir: str | Path = DEFAULT_DEST, force: bool = 
             de = cls.default_experiment
             patch_fmu(built, cls.VARIABLES, start_time=de.start_time, stop_time=de.stop_time,
                       step_size=de.step_size)
+            install_library(built, build_library(dest_dir / ".native"))
             _validate(built)
             partial = fmu.with_name(fmu.name + ".partial")
             shutil.copyfile(built, partial)

@@ -9,10 +9,11 @@ Inputs (held over each doStep, zero-order hold)
 Outputs (at the end of the last step; no direct feedthrough)
     the 11 states, ``mach`` [-], ``flight_path_angle_rad`` [rad], ``dynamic_pressure_Pa`` [Pa],
     ``thrust_N_m``, ``lift_N_m``, ``drag_N_m`` [N/m] and ``pitch_moment_N_m_m`` [N m/m] of the
-    curve fits (Eq. 2.12--2.15), ``choking_ratio`` (always NaN: the CDM has no combustor),
-    ``in_envelope``, ``stop_code``, ``stop_reason``, ``trim_elevator_rad``, ``trim_fuel_air_ratio``
+    curve fits (Eq. 2.12--2.15), ``in_envelope``, ``stop_code``, ``stop_reason``, ``trim_elevator_rad``, ``trim_fuel_air_ratio``
 Parameters
-    as the truth-model plant; ``vehicle_parameters_json`` and ``flexible`` give the CDM vehicle
+    as the truth-model plant, without ``choking_ratio``: the CDM has no combustor model, so
+    it declares no thermal-choking output (a scenario that records one is refused by name);
+    ``vehicle_parameters_json`` and ``flexible`` give the CDM vehicle
     (mass, inertia, modes, atmosphere) through :func:`hsv_components.cdm_fit.cdm_vehicle`;
     the fitted coefficients are the stored ones.  The dispersion multipliers scale C_L, C_D, C_M,
     C_T (Eq. 2.21--2.24), the mass and the inertia (:func:`hsv_components.cdm_fit.fitted_cdm_model`);
@@ -35,8 +36,7 @@ import numpy as np
 
 from hsv_components.errors import OutOfDomainError
 from hsv_components.state import StateIndex as S
-from hsv_fmu_support.plant import PlantSlave, plant_variables
-from hsv_fmu_support.table import real
+from hsv_fmu_support.plant import REAL_OUTPUTS_WITHOUT_CHOKING, PlantSlave, plant_variables
 
 
 #: the CDM's trim inputs (elevator_rad, fuel_air_ratio) at the default initial condition (M 8.89,
@@ -51,9 +51,8 @@ class HsvCdmPlant(PlantSlave):
                    " thesis Section 2.2, same interface as HsvTruthModelPlant; each doStep takes"
                    " ceil(h/internal_step_max_s) RK4 substeps with the inputs held and lands exactly"
                    " on t+h; leaving the envelope gives fmi2Discard with the state kept")
-    VARIABLES = plant_variables("control design model", real(
-        "choking_ratio", "output", "combustor thermal-choking ratio [-]: always NaN, the CDM has"
-        " no combustor model (kept for the plant interface)"), input_start=TRIM_INPUTS_AT_DEFAULT)
+    VARIABLES = plant_variables("control design model", None, input_start=TRIM_INPUTS_AT_DEFAULT)
+    REAL_BLOCK = REAL_OUTPUTS_WITHOUT_CHOKING
 
     def build_model(self, params):
         from hsv_components.cdm_fit import fitted_cdm_model
@@ -89,4 +88,4 @@ class HsvCdmPlant(PlantSlave):
         eta = (float(x[S.ETA1]), float(x[S.ETA2]), float(x[S.ETA3]))
         lift, drag, thrust, moment = forces(self._model.coefficients, self._model.vehicle, qbar,
                                             alpha, u[0], u[1], eta)
-        return (v / speed_of_sound, qbar, thrust, lift, drag, moment, math.nan)
+        return (v / speed_of_sound, qbar, thrust, lift, drag, moment)

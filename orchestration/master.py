@@ -139,9 +139,9 @@ class FmuInstance:
         # proxy formats printf-style arguments but keeps ONE process-wide logger, the last one
         # registered: every FMU's messages went to the FmuInstance created last (a plant's
         # Discard reason was reported as the controller's), and once that instance is
-        # garbage-collected an FMU that logs would call a freed ctypes thunk.  PythonFMU passes
-        # complete messages (no printf arguments); an FMU that does pass arguments shows its
-        # format string here.
+        # garbage-collected an FMU that logs would call a freed ctypes thunk.  The project's FMI
+        # library passes complete messages as printf formats with '%' doubled (no arguments);
+        # an FMU that does pass arguments shows its format string here.
         self._callbacks = fmi2CallbackFunctions()
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.logger = self._logger
@@ -178,7 +178,7 @@ class FmuInstance:
 
     def _log(self, env, instance_name, status, category, message):
         try:
-            text = message.decode("utf-8", "replace") if message else ""
+            text = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
         except Exception:  # pragma: no cover
             text = str(message)
         self.messages.append((int(status), text))

@@ -383,6 +383,16 @@ class _InterruptWatch:
         return False
 
 
+def _where_interrupt_landed(master) -> str:
+    """The FMU call a Ctrl-C interrupted (its FMU logged the KeyboardInterrupt as an error and
+    the FMI library handed the interrupt back to the master), else "the master"."""
+    for name, inst in (master.instances.items() if master is not None else ()):
+        for status, text in reversed(inst.messages):
+            if status >= 3 and "KeyboardInterrupt" in text:
+                return f"{name}: {text}"[:400]
+    return "the master"
+
+
 def _mentions_interrupt(exc: BaseException) -> bool:
     """An FMU error whose logged message is a KeyboardInterrupt (outside the main thread the
     signal cannot be noted; the FMU's log still says it)."""
@@ -524,6 +534,7 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
                     # (the interrupt raised inside an FMU's doStep comes back as its error status)
                     meta["interrupt_seen_as"] = (f"{type(caught).__name__}: {caught}"[:400] if caught is not None
                                                  else "no exception (noted by the signal handler)")
+                    meta["interrupt_landed_in"] = _where_interrupt_landed(master)
                 if bar is not None and progress:
                     with contextlib.suppress(Exception):
                         bar.update(master.time_s(), f"{master.stats.accepted_steps} steps", force=True)

@@ -94,6 +94,8 @@ _REAL_OUTPUTS = (*STATE_NAMES, "mach", "flight_path_angle_rad", "dynamic_pressur
                  "lift_N_m", "drag_N_m", "pitch_moment_N_m_m", "choking_ratio",
                  "trim_elevator_rad", "trim_fuel_air_ratio")
 _N_STEP_OUTPUTS = len(_REAL_OUTPUTS) - 2
+#: the same without choking_ratio, for a plant that has no combustor model (the CDM)
+REAL_OUTPUTS_WITHOUT_CHOKING = tuple(n for n in _REAL_OUTPUTS if n != "choking_ratio")
 _PITCH_ANGLE, _ALPHA = int(StateIndex.PITCH_ANGLE), int(StateIndex.ALPHA)
 
 #: outputs whose initial value is computed with the inputs (init_mode = 1 uses the inputs set
@@ -101,9 +103,10 @@ _PITCH_ANGLE, _ALPHA = int(StateIndex.PITCH_ANGLE), int(StateIndex.ALPHA)
 _LOAD_INITIAL_DEPS = (PARAMETERS, INPUTS)
 
 
-def plant_variables(model_kind: str, choking: VarSpec,
+def plant_variables(model_kind: str, choking: VarSpec | None,
                     input_start: tuple[float, float] = (0.0, 0.5)) -> tuple[VarSpec, ...]:
-    """The plant interface table (both plants; ``choking`` is the model's choking_ratio entry;
+    """The plant interface table (both plants; ``choking`` is the model's choking_ratio entry,
+    None for a model without a combustor, which then has no such output;
     ``input_start``: the start values of the inputs, the plant's trim inputs at its default
     initial condition, so that the plant alone holds its trim, e.g. under
     ``fmpy.simulate_fmu``)."""
@@ -144,7 +147,7 @@ def plant_variables(model_kind: str, choking: VarSpec,
              initial_depends_on=_LOAD_INITIAL_DEPS),
         real("pitch_moment_N_m_m", "output", f"pitching moment M_y about the c.g. per unit width,"
              f" nose up positive [N m/m]{held}", initial_depends_on=_LOAD_INITIAL_DEPS),
-        choking,
+        *([choking] if choking is not None else []),
         boolean("in_envelope", "output", "True while the last doStep stayed inside the model's"
                 " domain (Table 2.2 envelope, Table 2.1 input limits, flow regimes); False after a"
                 " refused (discarded) doStep, whose reason is stop_reason"),
@@ -260,7 +263,8 @@ class PlantSlave(HsvSlave):
 
     def evaluate(self, x: np.ndarray, u: tuple[float, float]) -> tuple[float, ...]:
         """(mach, dynamic_pressure_Pa, thrust_N_m, lift_N_m, drag_N_m, pitch_moment_N_m_m,
-        choking_ratio) at a state; raises OutOfDomainError outside the model's domain."""
+        choking_ratio if the class's REAL_BLOCK has it) at a state; raises OutOfDomainError
+        outside the model's domain."""
         raise NotImplementedError
 
     # ---- adapter
@@ -336,10 +340,11 @@ class PlantSlave(HsvSlave):
         values.append(loads[0])  # mach
         values.append(values[_PITCH_ANGLE] - values[_ALPHA])  # flight_path_angle_rad
         values += loads[1:]
-        if len(values) != _N_STEP_OUTPUTS:
+        n = len(self._real_block) - 2  # the trim outputs are written at initialization only
+        if len(values) != n:
             raise RuntimeError(f"{self.instance_name}: evaluate() gave {len(loads)} values, expected"
-                               f" {_N_STEP_OUTPUTS - len(STATE_NAMES) - 1} (see PlantSlave.evaluate)")
-        self._real_block[:_N_STEP_OUTPUTS] = values  # every step output in one assignment
+                               f" {n - len(STATE_NAMES) - 1} (see PlantSlave.evaluate)")
+        self._real_block[:n] = values  # every step output in one assignment
 
     def on_state_restored(self) -> None:
         if not self._init_pending:

@@ -36,26 +36,16 @@ The base class does the rest:
   run); ``do_step`` checks the usual exact continuation without tolerances.  Outputs a step
   writes all at once can live in ``REAL_BLOCK``: one list, written with one slice assignment
   and read back as a slice, the attributes of the same names being properties on it.
-* **errors**: PythonFMU 0.7.0 turns a Python exception in any FMI call into ``fmi2Fatal``
-  and, in doing so, drops its references to the slave class, the slave and its log queue
-  without forgetting the pointers (``cleanPyObject`` in ``handle_py_exception``); the next
-  garbage collection or ``fmi2FreeInstance`` then works on freed objects and the process
-  crashes (measured: a segfault in the garbage collector a few instances later).  Every FMI
-  entry point of :class:`HsvSlave` therefore gives those three references back
-  (:func:`_restore_pythonfmu_references`) before an exception leaves it, so the instance can
-  still be used and freed.  Subclasses must not add FMI entry points.
-* **C hosts**: the first doStep on a thread keeps that thread's Python thread state alive
-  (:func:`_pin_thread_state`): PythonFMU would otherwise create and delete one around every
-  FMI call made from a non-Python thread, ~7 us each.
+* **errors**: a Python exception in any FMI call becomes ``fmi2Error`` with its text in the
+  log (the project's FMI library, ``fmus/native/hsv_fmi2.c``, which replaces PythonFMU's; it
+  also keeps a C host thread's Python thread state alive between calls).
 * **logging**: :meth:`log_discard`, :meth:`log_warning`, :meth:`log_info` through the FMU
   logger.  PythonFMU forwards messages to the importer only when logging is on
   (``loggingOn`` in ``fmi2Instantiate`` or ``fmi2SetDebugLogging``).
 """
 from __future__ import annotations
 
-import ctypes
 import math
-import threading
 from enum import Enum
 from operator import attrgetter, itemgetter
 from typing import Any, Callable, ClassVar
@@ -81,71 +71,6 @@ _NO_FAST_SETTERS: dict = {}  # the fast Real setters outside the step phase: non
 _PY_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
               "output": Fmi2Causality.output}
-
-
-def _py_incref():
-    f = ctypes.pythonapi.Py_IncRef
-    f.argtypes = [ctypes.py_object]
-    f.restype = None
-    return f
-
-
-_Py_IncRef = _py_incref()
-
-_PyGILState_Ensure = ctypes.pythonapi.PyGILState_Ensure
-_PyGILState_Ensure.argtypes = []
-_PyGILState_Ensure.restype = ctypes.c_int
-_PyGILState_Release = ctypes.pythonapi.PyGILState_Release
-_PyGILState_Release.argtypes = [ctypes.c_int]
-_PyGILState_Release.restype = None
-_PYGILSTATE_LOCKED = 0  # PyGILState_STATE: release our hold only, keep the GIL
-_get_ident = threading.get_ident
-#: threads whose Python thread state this module holds (see _pin_thread_state)
-_PINNED_THREADS: set[int] = set()
-
-
-def _pin_thread_state() -> None:
-    """Keep the calling thread's Python thread state alive between FMI calls (C hosts).
-
-    PythonFMU 0.7.0 wraps every FMI call in ``PyGILState_Ensure``/``Release``.  On a thread
-    that Python did not create (a C or C++ host: ecos, libcosim's workers, any FMI Library
-    tool) the thread has no thread state, so every call creates one and deletes it again,
-    data-stack chunk included: measured ~7 us per FMI call, ~20 us per plant step, against
-    ~1 us for the whole call on a Python thread.  One more ``PyGILState_Ensure`` here, made
-    inside a call (GIL held), is a hold that the wrapper's ``Release`` does not drop: the
-    state then survives between calls and each call only takes and drops the GIL.  On a
-    Python thread it is a counter increment.  :func:`_unpin_thread_state` gives the hold back
-    in fmi2Terminate and when an instance is freed, on the thread that calls them; a state
-    still held when the interpreter shuts down (a worker thread that stepped but never
-    terminated) is deleted by ``Py_Finalize`` with the other threads' states.  ecos and
-    libcosim run and exit cleanly with it (``tests/fmus/test_libcosim.py``).
-    """
-    ident = _get_ident()
-    if ident not in _PINNED_THREADS:
-        _PyGILState_Ensure()
-        _PINNED_THREADS.add(ident)
-
-
-def _unpin_thread_state() -> None:
-    """Drop the hold of :func:`_pin_thread_state` on the calling thread, if any."""
-    ident = _get_ident()
-    if ident in _PINNED_THREADS:
-        _PINNED_THREADS.discard(ident)
-        _PyGILState_Release(_PYGILSTATE_LOCKED)  # the FMI wrapper's own Release follows
-
-
-def _restore_pythonfmu_references(slave: "HsvSlave") -> None:
-    """Give back the references PythonFMU 0.7.0 drops when a Python exception leaves an FMI call.
-
-    ``handle_py_exception`` calls ``cleanPyObject``, which releases (``Py_XDECREF``) the class, the
-    instance and the log queue but keeps using the pointers, and ``fmi2FreeInstance`` releases
-    them once more.  Each error therefore costs one reference of each that nobody holds; a raw
-    ``Py_IncRef`` restores the count PythonFMU believes it owns (appending to a list would not:
-    the list itself is a holder, the count would still be one short and the garbage collector
-    frees the object while it is referenced).
-    """
-    for obj in (type(slave), slave, slave.log_queue):
-        _Py_IncRef(obj)
 
 
 class Phase(str, Enum):
@@ -322,65 +247,41 @@ class HsvSlave(Fmi2Slave):
         """Tunable parameters ``names`` were set between steps (optional; raise to refuse)."""
 
     # ---------------------------------------------------------------- FMI state machine
-    # Every method PythonFMU calls is guarded: before an exception leaves it, the references
-    # PythonFMU will drop are given back (_restore_pythonfmu_references).
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
-        try:
-            self._clock = StepClock(float(start_time), 0, stop_time)
-        except BaseException:
-            _restore_pythonfmu_references(self)
-            raise
+        self._clock = StepClock(float(start_time), 0, stop_time)
 
     def enter_initialization_mode(self) -> None:
         self._phase = Phase.INITIALIZATION
         self._init_pending = True
 
     def exit_initialization_mode(self) -> None:
-        try:
-            if self._init_pending:
-                self._initialize_now()
-            self._phase = Phase.STEP
-            self._settable = self._settable_after
-            self._real_setters = self._real_setters_step
-        except BaseException:
-            _restore_pythonfmu_references(self)
-            raise
+        if self._init_pending:
+            self._initialize_now()
+        self._phase = Phase.STEP
+        self._settable = self._settable_after
+        self._real_setters = self._real_setters_step
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if _get_ident() not in _PINNED_THREADS:
-            _pin_thread_state()  # once per thread (see there): a C host's calls get cheap
-        try:
-            if self._phase is not _STEP:
-                raise RuntimeError(f"{self.instance_name}: doStep in the {self._phase.value} phase;"
-                                   " call fmi2ExitInitializationMode first")
-            clock = self._clock
-            stop = clock.stop_time_s
-            # the usual step (exactly where the last one ended, finite, before the stop time)
-            # needs no tolerance: only the other cases go through the full check
-            if not (current_time == clock.t_end_s and 0.0 < step_size < _INF
-                    and (stop is None or current_time + step_size <= stop)):
-                clock.check(self.instance_name, current_time, step_size)
-            if self.step(current_time, step_size):
-                clock.t_end_s = current_time + step_size
-                clock.steps += 1
-                self._outputs_stale = False
-                return True
-            return False
-        except BaseException:
-            _restore_pythonfmu_references(self)
-            raise
+        if self._phase is not _STEP:
+            raise RuntimeError(f"{self.instance_name}: doStep in the {self._phase.value} phase;"
+                               " call fmi2ExitInitializationMode first")
+        clock = self._clock
+        stop = clock.stop_time_s
+        # the usual step (exactly where the last one ended, finite, before the stop time)
+        # needs no tolerance: only the other cases go through the full check
+        if not (current_time == clock.t_end_s and 0.0 < step_size < _INF
+                and (stop is None or current_time + step_size <= stop)):
+            clock.check(self.instance_name, current_time, step_size)
+        if self.step(current_time, step_size):
+            clock.t_end_s = current_time + step_size
+            clock.steps += 1
+            self._outputs_stale = False
+            return True
+        return False
 
     def terminate(self) -> None:
-        _unpin_thread_state()
-
-    def __del__(self):
-        # fmi2FreeInstance drops PythonFMU's reference on the host's thread: give that thread's
-        # hold back, in case the host frees without fmi2Terminate (never raises)
-        try:
-            _unpin_thread_state()
-        except Exception:  # noqa: BLE001  (interpreter shutdown: module globals may be gone)
-            pass
+        pass
 
     def _initialize_now(self) -> None:
         self.initialize()
@@ -439,40 +340,32 @@ class HsvSlave(Fmi2Slave):
         return lambda obj: list(ig(obj._real_block))
 
     def _get(self, type_name: str, vrs) -> list:
-        try:
-            if self._init_pending and self._phase is _INITIALIZATION:
-                self._initialize_now()  # an initial unknown read in initialization mode
-            elif self._outputs_stale:
-                self._outputs_stale = False
-                self.refresh_outputs()  # direct feedthrough: inputs set since the last step
-            return self._getter(type_name, vrs)(self)
-        except BaseException:
-            _restore_pythonfmu_references(self)
-            raise
+        if self._init_pending and self._phase is _INITIALIZATION:
+            self._initialize_now()  # an initial unknown read in initialization mode
+        elif self._outputs_stale:
+            self._outputs_stale = False
+            self.refresh_outputs()  # direct feedthrough: inputs set since the last step
+        return self._getter(type_name, vrs)(self)
 
     def _set(self, type_name: str, vrs, values) -> None:
-        try:
-            names = self._settable[type_name]
-            changed = False
-            for vr, value in zip(vrs, values):
-                name = names.get(vr)
-                if name is None:
-                    raise ValueError(self._not_settable(type_name, vr))
-                changed = changed or getattr(self, name) != value
-                setattr(self, name, value)
-            if self._phase is not _STEP:
-                self._init_pending = True
-                return
-            if changed and self.FEEDTHROUGH:
-                self._outputs_stale = True  # an unchanged input leaves the outputs valid
-            if self._tunable_vrs and not self._tunable_vrs.isdisjoint(vrs):
-                self.on_tunable_changed([names[vr] for vr in vrs if vr in self._tunable_vrs])
-            elif type_name == "Real" and len(self._real_setters_step) < _GETTER_CACHE_MAX:
-                # inputs only, in the step phase: set_real takes the fast path from now on
-                self._real_setters_step[tuple(vrs)] = tuple(names[vr] for vr in vrs)
-        except BaseException:
-            _restore_pythonfmu_references(self)
-            raise
+        names = self._settable[type_name]
+        changed = False
+        for vr, value in zip(vrs, values):
+            name = names.get(vr)
+            if name is None:
+                raise ValueError(self._not_settable(type_name, vr))
+            changed = changed or getattr(self, name) != value
+            setattr(self, name, value)
+        if self._phase is not _STEP:
+            self._init_pending = True
+            return
+        if changed and self.FEEDTHROUGH:
+            self._outputs_stale = True  # an unchanged input leaves the outputs valid
+        if self._tunable_vrs and not self._tunable_vrs.isdisjoint(vrs):
+            self.on_tunable_changed([names[vr] for vr in vrs if vr in self._tunable_vrs])
+        elif type_name == "Real" and len(self._real_setters_step) < _GETTER_CACHE_MAX:
+            # inputs only, in the step phase: set_real takes the fast path from now on
+            self._real_setters_step[tuple(vrs)] = tuple(names[vr] for vr in vrs)
 
     def _not_settable(self, type_name: str, vr: int) -> str:
         spec = self._spec_by_vr.get(vr)
@@ -494,11 +387,7 @@ class HsvSlave(Fmi2Slave):
                 self._last_real_vrs, self._last_real_getter = list(vrs), g
         if g is None or self._outputs_stale or (self._init_pending and self._phase is _INITIALIZATION):
             return self._get("Real", vrs)
-        try:
-            return g(self)  # built and checked by _get; a subclass property might still raise
-        except BaseException:
-            _restore_pythonfmu_references(self)
-            raise
+        return g(self)  # built and checked by _get; a subclass property might still raise
 
     def get_integer(self, vrs):
         return self._get("Integer", vrs)
@@ -516,18 +405,14 @@ class HsvSlave(Fmi2Slave):
         if names is None:
             self._set("Real", vrs, values)
             return
-        try:
-            if self.FEEDTHROUGH:
-                for name, value in zip(names, values):
-                    if getattr(self, name) != value:  # an unchanged input leaves the outputs valid
-                        self._outputs_stale = True
-                    setattr(self, name, value)
-            else:
-                for name, value in zip(names, values):
-                    setattr(self, name, value)
-        except BaseException:
-            _restore_pythonfmu_references(self)
-            raise
+        if self.FEEDTHROUGH:
+            for name, value in zip(names, values):
+                if getattr(self, name) != value:  # an unchanged input leaves the outputs valid
+                    self._outputs_stale = True
+                setattr(self, name, value)
+        else:
+            for name, value in zip(names, values):
+                setattr(self, name, value)
 
     def set_integer(self, vrs, values):
         self._set("Integer", vrs, values)
@@ -540,49 +425,40 @@ class HsvSlave(Fmi2Slave):
 
     # ---------------------------------------------------------------- FMU state (G7)
     def _get_fmu_state(self) -> dict:
-        try:
-            return {
-                "fmu": type(self).__name__,
-                "format": STATE_FORMAT,
-                "phase": self._phase.value,
-                "init_pending": self._init_pending,
-                "outputs_stale": self._outputs_stale,
-                "clock": self._clock.to_dict(),
-                "variables": {s.name: to_jsonable(getattr(self, s.name)) for s in self.VARIABLES},
-                "internal": {a: to_jsonable(getattr(self, a)) for a in self.STATE_ATTRIBUTES},
-            }
-        except BaseException:
-            _restore_pythonfmu_references(self)
-            raise
+        return {
+            "fmu": type(self).__name__,
+            "format": STATE_FORMAT,
+            "phase": self._phase.value,
+            "init_pending": self._init_pending,
+            "outputs_stale": self._outputs_stale,
+            "clock": self._clock.to_dict(),
+            "variables": {s.name: to_jsonable(getattr(self, s.name)) for s in self.VARIABLES},
+            "internal": {a: to_jsonable(getattr(self, a)) for a in self.STATE_ATTRIBUTES},
+        }
 
     def _set_fmu_state(self, state: dict) -> None:
-        try:
-            who = type(self).__name__
-            if state.get("fmu") != who or state.get("format") != STATE_FORMAT:
-                detail = state.get("error") or (f"a state of {state.get('fmu')!r} (format"
-                                                f" {state.get('format')!r})")
-                raise ValueError(f"{self.instance_name}: cannot restore {detail} into {who}"
-                                 f" (format {STATE_FORMAT})")
-            for s in self.VARIABLES:
-                setattr(self, s.name, from_jsonable(state["variables"][s.name]))
-            for a in self.STATE_ATTRIBUTES:
-                setattr(self, a, from_jsonable(state["internal"][a]))
-            self._phase = Phase(state["phase"])
-            self._init_pending = bool(state["init_pending"])
-            self._outputs_stale = bool(state.get("outputs_stale", False))
-            if self._phase is Phase.STEP:
-                self._settable, self._real_setters = self._settable_after, self._real_setters_step
-            else:
-                self._settable, self._real_setters = self._settable_before, _NO_FAST_SETTERS
-            self._clock = StepClock.from_dict(state["clock"])
-            self.on_state_restored()
-        except BaseException:
-            _restore_pythonfmu_references(self)
-            raise
+        who = type(self).__name__
+        if state.get("fmu") != who or state.get("format") != STATE_FORMAT:
+            detail = state.get("error") or (f"a state of {state.get('fmu')!r} (format"
+                                            f" {state.get('format')!r})")
+            raise ValueError(f"{self.instance_name}: cannot restore {detail} into {who}"
+                             f" (format {STATE_FORMAT})")
+        for s in self.VARIABLES:
+            setattr(self, s.name, from_jsonable(state["variables"][s.name]))
+        for a in self.STATE_ATTRIBUTES:
+            setattr(self, a, from_jsonable(state["internal"][a]))
+        self._phase = Phase(state["phase"])
+        self._init_pending = bool(state["init_pending"])
+        self._outputs_stale = bool(state.get("outputs_stale", False))
+        if self._phase is Phase.STEP:
+            self._settable, self._real_setters = self._settable_after, self._real_setters_step
+        else:
+            self._settable, self._real_setters = self._settable_before, _NO_FAST_SETTERS
+        self._clock = StepClock.from_dict(state["clock"])
+        self.on_state_restored()
 
-    # Called on the class (no instance to re-own): they must not raise.  A state made by
-    # _get_fmu_state is JSON-able by construction; bytes that do not parse become a marker
-    # that _set_fmu_state refuses with the reason.
+    # Called on the class.  A state made by _get_fmu_state is JSON-able by construction;
+    # bytes that do not parse become a marker that _set_fmu_state refuses with the reason.
     @staticmethod
     def _fmu_state_to_bytes(state: dict) -> bytes:
         try:

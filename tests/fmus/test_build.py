@@ -116,9 +116,13 @@ def test_initial_dependencies_name_the_inputs_where_they_matter(model_descriptio
 
 
 def test_plants_share_one_interface(model_descriptions):
+    """By name: the CDM plant has every variable of the truth-model plant but choking_ratio
+    (it has no combustor model), with the same type, causality, variability and unit."""
     def interface(md):
         return [(v.name, v.type, v.causality, v.variability, v.unit) for v in md.modelVariables]
-    assert interface(model_descriptions[PLANT]) == interface(model_descriptions[CDM_PLANT])
+    truth = [row for row in interface(model_descriptions[PLANT]) if row[0] != "choking_ratio"]
+    assert len(truth) == len(interface(model_descriptions[PLANT])) - 1
+    assert interface(model_descriptions[CDM_PLANT]) == truth
 
 
 @pytest.mark.parametrize("name", ALL_FMUS)

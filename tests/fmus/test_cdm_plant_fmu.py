@@ -34,12 +34,11 @@ def test_cdm_plant_holds_its_trim_under_simulate_fmu(unzipped, cdm_trim):
     _, tr = cdm_trim
     res = simulate_fmu(str(unzipped[CDM_PLANT]), start_time=0.0, stop_time=2.0, output_interval=0.01,
                        start_values={"elevator_rad": tr.elevator_rad, "fuel_air_ratio": tr.fuel_air_ratio},
-                       output=["velocity_m_s", "alpha_rad", "trim_fuel_air_ratio", "choking_ratio"])
+                       output=["velocity_m_s", "alpha_rad", "trim_fuel_air_ratio"])
     assert len(res) == 201
     assert np.max(np.abs(res["velocity_m_s"] / tr.velocity_m_s - 1.0)) < 1e-9
     assert np.max(np.abs(res["alpha_rad"] / tr.alpha_rad - 1.0)) < 1e-9
     assert np.all(res["trim_fuel_air_ratio"] == tr.fuel_air_ratio)
-    assert np.all(np.isnan(res["choking_ratio"]))  # the CDM has no combustor
 
 
 def test_steps_equal_cdm_advance_and_loads_equal_the_curve_fits(open_fmu, cdm_trim):
@@ -82,4 +81,3 @@ def test_cdm_plant_refuses_inputs_outside_the_limits(open_fmu):
         p.step(0.01)
     assert ei.value.status == 2 and p.get("stop_code") == 2
     assert "fuel_air_ratio=1.3" in p.get("stop_reason")
-    assert math.isnan(p.get("choking_ratio"))

@@ -71,7 +71,10 @@ def test_interface_tables_cover_every_variable(script, cls, header):
     table = getattr(module, cls).VARIABLES
     rows = _section_rows(header)
     assert [v.name for v in table if v.name not in rows] == []
-    assert sorted(set(rows) - {v.name for v in table}) == []
+    # the plants share one table; the rows of the truth-model plant only say so
+    only_truth = {line.split("`")[1] for line in DOC.read_text().splitlines()
+                  if line.startswith("| `") and "truth-model plant only" in line}
+    assert sorted(set(rows) - {v.name for v in table} - (only_truth if cls == "HsvCdmPlant" else set())) == []
     for v in table:
         causality, units = rows[v.name]
         assert causality == v.causality, v.name

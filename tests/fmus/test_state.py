@@ -121,12 +121,14 @@ def test_a_state_of_another_fmu_is_refused(open_fmu):
     assert math.isfinite(act.get("elevator_rad"))
 
 
-def test_cdm_state_keeps_nan_choking_ratio(open_fmu):
+def test_cdm_plant_has_no_choking_ratio_and_its_restored_outputs_are_finite(open_fmu):
     h = _setup(open_fmu, CDM_PLANT)
+    assert "choking_ratio" not in {v.name for v in h.md.modelVariables}  # no combustor model
     data = h.fmu.serializeFMUstate(h.fmu.getFMUstate())
-    assert b"NaN" in data
+    assert b"NaN" not in data
     h.fmu.setFMUstate(h.fmu.deSerializeFMUstate(data))
-    assert math.isnan(h.get("choking_ratio"))
+    reals = [v.name for v in h.md.modelVariables if v.type == "Real" and v.causality == "output"]
+    assert all(math.isfinite(h.get(n)) for n in reals)
 
 
 @pytest.mark.parametrize("name", [PLANT, ACTUATOR, SENSOR])
