@@ -83,6 +83,9 @@ def write_scenarios(folder: Path) -> dict[str, Path]:
 
 def _limit(memory_limit_mb: int):
     def set_limit():
+        # a process started in the background of a shell inherits SIGINT ignored, and Python
+        # then installs no KeyboardInterrupt handler: give the child the default disposition
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
         if memory_limit_mb > 0:
             n = memory_limit_mb * 1024 * 1024
             resource.setrlimit(resource.RLIMIT_AS, (n, n))
