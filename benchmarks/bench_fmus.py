@@ -11,9 +11,9 @@ Every FMU is timed on four paths, each ``set inputs + doStep + get outputs``:
   host with fixed connection tables;
 * **C host**: the same calls from a C program (``benchmarks/fmi_host_bench.c``, compiled with
   ``gcc`` into a temporary folder; skipped without it) in its own process, the way libcosim or
-  ecos call the FMU.  Its thread has no Python thread state: PythonFMU 0.7.0's
-  ``PyGILState_Ensure``/``Release`` around every FMI call would create and delete one each
-  time, which ``HsvSlave`` prevents (``_pin_thread_state``).  It runs after the other loops
+  ecos call the FMU.  Its thread has no Python thread state: PythonFMU 0.7.0's library
+  created and deleted one around every FMI call; the project's FMI library
+  (``fmus/native/hsv_fmi2.c``) keeps one per such thread.  It runs after the other loops
   (not interleaved with them), from a fresh instance started from its start values.
 
 The FMUs:

@@ -5,15 +5,15 @@
  *   fmi_host_bench LIBPYTHON FMU_SO RESOURCE_URI GUID H_S STEPS REPEATS
  *                  NIN vr_1 value_1 ... vr_NIN value_NIN NOUT vr_1 ... vr_NOUT
  *
- * LIBPYTHON is loaded first with RTLD_GLOBAL: a PythonFMU library leaves the Python C-API
+ * LIBPYTHON is loaded first with RTLD_GLOBAL: the FMUs' library leaves the Python C-API
  * symbols unresolved (docs/fmus.md).  The FMU is instantiated, initialized with its start
  * values, given the NIN inputs, and its state saved; then REPEATS times: restore the state and
  * time STEPS x (fmi2SetReal of the inputs + fmi2DoStep(t, H_S) + fmi2GetReal of the NOUT
  * outputs) with arrays built once.  Prints "best_us_per_step <value>" (the least disturbed
- * loop) and "last_output <vr> <value>" of every output, flushed before the teardown (with numpy
- * and scipy loaded, the Py_Finalize that PythonFMU runs at process exit in a non-Python host
- * has been seen to crash, exit status -6 or -11, after every FMI call succeeded).  Exit status
- * 1 on a bad argument or a failed FMI call (the call and its status on stderr).
+ * loop) and "last_output <vr> <value>" of every output, flushed before the teardown.  Exit
+ * status 1 on a bad argument or a failed FMI call (the call and its status on stderr), else 0
+ * (PythonFMU's own library ran Py_Finalize at exit here and crashed, -6 or -11; the project's
+ * FMI library never finalizes the interpreter it started).
  *
  * The FMI 2.0 types and prototypes below are the standard's ABI (fmi2TypesPlatform.h,
  * fmi2FunctionTypes.h), declared here to keep the harness a single file.
@@ -184,7 +184,7 @@ int main(int argc, char** argv)
     }
     printf("best_us_per_step %.3f\n", best_s * 1e6);
     for (long i = 0; i < n_out; i++) printf("last_output %u %.17g\n", vr_out[i], val_out[i]);
-    fflush(stdout); /* before the teardown: PythonFMU's Py_Finalize at exit may crash (-6/-11) */
+    fflush(stdout); /* the figures first, whatever the teardown does */
     check(free_state(c, &state0), "fmi2FreeFMUstate");
     check(terminate(c), "fmi2Terminate");
     free_instance(c);

@@ -154,14 +154,17 @@ def run_one(index: int, kind: str, scenarios: dict[str, Path], work: Path, fmu_d
 
 
 # ---------------------------------------------------------------------------- child process
-def child_reinstantiate(fmu_dir: Path, cycles: int = 3) -> int:
-    """Instantiate / step / state / error / reset / free every FMU ``cycles`` times."""
+def child_reinstantiate(fmu_dir: Path, cycles: int = 3, only: list[str] | None = None) -> int:
+    """Instantiate / step / state / error / reset / free every FMU (or those named in
+    ``only``) ``cycles`` times."""
     from fmpy import extract, read_model_description
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave
 
     fmus = sorted(fmu_dir.glob("*.fmu"))
-    if len(fmus) < 7:
+    if only:
+        fmus = [p for p in fmus if p.stem in only]
+    elif len(fmus) < 7:
         print(f"reinstantiate: {len(fmus)} FMUs in {fmu_dir}, expected 7")
         return 4
     problems = []
@@ -238,9 +241,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fmu-dir", help="the FMUs (built there first if needed)")
     ap.add_argument("--json", help="write the figures to this file")
     ap.add_argument("--child", choices=["reinstantiate"], help=argparse.SUPPRESS)
+    ap.add_argument("--only", nargs="*", help=argparse.SUPPRESS)
+    ap.add_argument("--cycles", type=int, default=3, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        return child_reinstantiate(Path(args.fmu_dir).resolve())
+        return child_reinstantiate(Path(args.fmu_dir).resolve(), args.cycles, args.only)
     if args.processes < 1 or args.parallel < 1:
         ap.error("--processes and --parallel must be >= 1")
     sys.path.insert(0, str(ROOT))

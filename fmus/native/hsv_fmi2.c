@@ -32,7 +32,9 @@
  *     crashed C hosts in the teardown of numpy and scipy.
  *  7. fmi2GetFMUstate honours a state passed in to be overwritten, fmi2SetFMUstate no longer
  *     leaks its result, and fmi2Instantiate checks the GUID (resources/fmu_guid.txt, written
- *     by the build) and the host's CPython version against the one the FMU was built for.
+ *     by the build).
+ *  8. It is compiled against CPython's stable ABI (Py_LIMITED_API 3.11), so one binary runs
+ *     in any host CPython >= 3.11; PythonFMU's used the full API of the build's version.
  *
  * The Python C-API symbols are left to the host, as in PythonFMU: a Python host provides
  * them; a C host loads libpython with RTLD_GLOBAL (or LD_PRELOAD) first.  Linking libpython
@@ -42,6 +44,8 @@
  * declared here to keep the library one file.  Build: fmus/native_build.py.
  */
 #define PY_SSIZE_T_CLEAN
+/* the stable ABI of CPython 3.11: one binary serves every CPython >= 3.11 */
+#define Py_LIMITED_API 0x030B0000
 #include <Python.h>
 
 #include <ctype.h>
@@ -241,7 +245,7 @@ static void log_text(const Instance* in, fmi2Status status, const char* category
 static const char* utf8_of(PyObject* obj)
 {
     if (obj == NULL || !PyUnicode_Check(obj)) return NULL;
-    const char* s = PyUnicode_AsUTF8(obj);
+    const char* s = PyUnicode_AsUTF8AndSize(obj, NULL);
     if (s == NULL) PyErr_Clear();
     return s;
 }
@@ -251,12 +255,12 @@ static const char* utf8_of(PyObject* obj)
 static void drain_log(Instance* in)
 {
     PyObject* q = in->log_queue;
-    if (q == NULL || !PyList_Check(q) || PyList_GET_SIZE(q) == 0) return;
+    if (q == NULL || !PyList_Check(q) || PyList_Size(q) == 0) return;
     PyObject* exc_type, *exc_value, *exc_tb;
     PyErr_Fetch(&exc_type, &exc_value, &exc_tb); /* a pending error survives the drain */
-    Py_ssize_t n = PyList_GET_SIZE(q);
+    Py_ssize_t n = PyList_Size(q);
     for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject* item = PyList_GET_ITEM(q, i);
+        PyObject* item = PyList_GetItem(q, i); /* borrowed */
         PyObject* st = PyObject_GetAttr(item, s_status);
         PyObject* cat = PyObject_GetAttr(item, s_category);
         PyObject* msg = PyObject_GetAttr(item, s_msg);
@@ -396,7 +400,10 @@ static PyObject* find_slave_class(PyObject* module, const char* module_name)
         Py_XDECREF(where);
         PyErr_Clear();
         if (!here) continue;
-        Py_ssize_t depth = PyTuple_GET_SIZE(((PyTypeObject*)value)->tp_mro);
+        PyObject* mro = PyObject_GetAttrString(value, "__mro__");
+        Py_ssize_t depth = mro != NULL && PyTuple_Check(mro) ? PyTuple_Size(mro) : 0;
+        Py_XDECREF(mro);
+        PyErr_Clear();
         if (depth > best_depth) { best = value; best_depth = depth; }
     }
     Py_DECREF(base);
@@ -433,10 +440,12 @@ static int construct_slave(Instance* in)
     PyObject* slave = PyObject_Call(in->cls, args, in->kwargs);
     Py_DECREF(args);
     if (slave == NULL) return -1;
-    PyObject* queue = PyObject_CallMethodNoArgs(slave, s_get_log_queue);
+    PyObject* queue = PyObject_CallMethodObjArgs(slave, s_get_log_queue, NULL);
     if (queue == NULL) { Py_DECREF(slave); return -1; }
-    Py_XSETREF(in->slave, slave);
-    Py_XSETREF(in->log_queue, queue);
+    Py_XDECREF(in->slave);
+    Py_XDECREF(in->log_queue);
+    in->slave = slave;
+    in->log_queue = queue;
     return 0;
 }
 
@@ -555,9 +564,9 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     int ok = 0;
     const char* stage = "start";
     PyObject* module = NULL;
-    if ((PY_VERSION_HEX >> 16) != (Py_Version >> 16)) {
-        REFUSE("fmi2Instantiate: this FMU was built for CPython %d.%d; the host runs %d.%d",
-               PY_MAJOR_VERSION, PY_MINOR_VERSION, (int)(Py_Version >> 24),
+    if (Py_Version < Py_LIMITED_API) {
+        REFUSE("fmi2Instantiate: this FMU's library uses the stable ABI of CPython 3.11 and needs"
+               " CPython 3.11 or newer; the host runs %d.%d", (int)(Py_Version >> 24),
                (int)((Py_Version >> 16) & 0xff));
         goto done;
     }
@@ -652,21 +661,21 @@ FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranc
 FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     BEGIN_CALL("fmi2EnterInitializationMode");
-    END_CALL(finish(in, PyObject_CallMethodNoArgs(in->slave, s_enter_init),
+    END_CALL(finish(in, PyObject_CallMethodObjArgs(in->slave, s_enter_init, NULL),
                     "fmi2EnterInitializationMode"));
 }
 
 FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     BEGIN_CALL("fmi2ExitInitializationMode");
-    END_CALL(finish(in, PyObject_CallMethodNoArgs(in->slave, s_exit_init),
+    END_CALL(finish(in, PyObject_CallMethodObjArgs(in->slave, s_exit_init, NULL),
                     "fmi2ExitInitializationMode"));
 }
 
 FMI2_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
 {
     BEGIN_CALL("fmi2Terminate");
-    END_CALL(finish(in, PyObject_CallMethodNoArgs(in->slave, s_terminate), "fmi2Terminate"));
+    END_CALL(finish(in, PyObject_CallMethodObjArgs(in->slave, s_terminate, NULL), "fmi2Terminate"));
 }
 
 FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component c)
@@ -693,7 +702,7 @@ static PyObject* vr_list(const fmi2ValueReference vr[], size_t nvr)
     for (size_t i = 0; i < nvr; i++) {
         PyObject* v = PyLong_FromUnsignedLong(vr[i]);
         if (v == NULL) { Py_DECREF(list); return NULL; }
-        PyList_SET_ITEM(list, (Py_ssize_t)i, v);
+        PyList_SetItem(list, (Py_ssize_t)i, v); /* steals v */
     }
     return list;
 }
@@ -708,10 +717,10 @@ static PyObject* get_values(Instance* in, PyObject* getter, const fmi2ValueRefer
     }
     PyObject* vrs = vr_list(vr, nvr);
     if (vrs == NULL) return NULL;
-    PyObject* values = PyObject_CallMethodOneArg(in->slave, getter, vrs);
+    PyObject* values = PyObject_CallMethodObjArgs(in->slave, getter, vrs, NULL);
     Py_DECREF(vrs);
     if (values == NULL) return NULL;
-    if (!PyList_Check(values) || PyList_GET_SIZE(values) != (Py_ssize_t)nvr) {
+    if (!PyList_Check(values) || PyList_Size(values) != (Py_ssize_t)nvr) {
         PyErr_Format(PyExc_TypeError, "%U returned %R for %zu value references, not a list of"
                      " %zu values", getter, values, nvr, nvr);
         Py_DECREF(values);
@@ -727,8 +736,7 @@ FMI2_EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[
     PyObject* values = get_values(in, s_get_real, vr, nvr);
     if (values != NULL) {
         for (size_t i = 0; i < nvr; i++) {
-            PyObject* item = PyList_GET_ITEM(values, (Py_ssize_t)i);
-            value[i] = PyFloat_CheckExact(item) ? PyFloat_AS_DOUBLE(item) : PyFloat_AsDouble(item);
+            value[i] = PyFloat_AsDouble(PyList_GetItem(values, (Py_ssize_t)i));
             if (value[i] == -1.0 && PyErr_Occurred()) { Py_CLEAR(values); break; }
         }
     }
@@ -743,7 +751,7 @@ FMI2_EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference 
     if (values != NULL) {
         for (size_t i = 0; i < nvr; i++) {
             int overflow = 0;
-            long v = PyLong_AsLongAndOverflow(PyList_GET_ITEM(values, (Py_ssize_t)i), &overflow);
+            long v = PyLong_AsLongAndOverflow(PyList_GetItem(values, (Py_ssize_t)i), &overflow);
             if ((v == -1 && PyErr_Occurred()) || overflow || v < INT_MIN || v > INT_MAX) {
                 if (!PyErr_Occurred())
                     PyErr_Format(PyExc_OverflowError, "Integer value reference %u does not fit"
@@ -764,7 +772,7 @@ FMI2_EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference 
     PyObject* values = get_values(in, s_get_boolean, vr, nvr);
     if (values != NULL) {
         for (size_t i = 0; i < nvr; i++) {
-            int t = PyObject_IsTrue(PyList_GET_ITEM(values, (Py_ssize_t)i));
+            int t = PyObject_IsTrue(PyList_GetItem(values, (Py_ssize_t)i));
             if (t < 0) { Py_CLEAR(values); break; }
             value[i] = t ? fmi2True : fmi2False;
         }
@@ -781,14 +789,18 @@ FMI2_EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference v
     if (values != NULL && kept == NULL) Py_CLEAR(values);
     if (values != NULL) {
         for (size_t i = 0; i < nvr; i++) {
-            PyObject* b = PyUnicode_AsUTF8String(PyList_GET_ITEM(values, (Py_ssize_t)i));
+            PyObject* b = PyUnicode_AsUTF8String(PyList_GetItem(values, (Py_ssize_t)i));
             if (b == NULL) { Py_CLEAR(values); break; }
-            PyList_SET_ITEM(kept, (Py_ssize_t)i, b);
-            value[i] = PyBytes_AS_STRING(b);
+            value[i] = PyBytes_AsString(b);
+            PyList_SetItem(kept, (Py_ssize_t)i, b); /* steals b; kept holds it */
         }
     }
-    if (values != NULL) Py_XSETREF(in->strings, kept); /* valid until the next fmi2GetString */
-    else Py_XDECREF(kept);
+    if (values != NULL) { /* the strings stay valid until the next fmi2GetString */
+        Py_XDECREF(in->strings);
+        in->strings = kept;
+    } else {
+        Py_XDECREF(kept);
+    }
     END_CALL(finish(in, values, "fmi2GetString"));
 }
 
@@ -820,7 +832,7 @@ static PyObject* set_values(Instance* in, PyObject* setter, const fmi2ValueRefer
     for (size_t i = 0; i < nvr; i++) {
         PyObject* v = make(values, i);
         if (v == NULL) { Py_DECREF(vrs); Py_DECREF(list); return NULL; }
-        PyList_SET_ITEM(list, (Py_ssize_t)i, v);
+        PyList_SetItem(list, (Py_ssize_t)i, v); /* steals v */
     }
     PyObject* r = PyObject_CallMethodObjArgs(in->slave, setter, vrs, list, NULL);
     Py_DECREF(vrs);
@@ -868,7 +880,7 @@ FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* FMUstate)
         log_text(in, fmi2Error, "logStatusError", "fmi2GetFMUstate: FMUstate is NULL");
         END_CALL(fmi2Error);
     }
-    PyObject* state = PyObject_CallMethodNoArgs(in->slave, s_get_state);
+    PyObject* state = PyObject_CallMethodObjArgs(in->slave, s_get_state, NULL);
     if (state == NULL) END_CALL(py_failure(in, "fmi2GetFMUstate"));
     PyObject* old = (PyObject*)*FMUstate; /* a state to overwrite (FMI 2.0, 2.1.8) */
     *FMUstate = state;
@@ -885,7 +897,7 @@ FMI2_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
         log_text(in, fmi2Error, "logStatusError", "fmi2SetFMUstate: FMUstate is NULL");
         END_CALL(fmi2Error);
     }
-    END_CALL(finish(in, PyObject_CallMethodOneArg(in->slave, s_set_state, (PyObject*)FMUstate),
+    END_CALL(finish(in, PyObject_CallMethodObjArgs(in->slave, s_set_state, (PyObject*)FMUstate, NULL),
                     "fmi2SetFMUstate"));
 }
 
@@ -905,7 +917,7 @@ FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* FMUstate)
 static PyObject* serialized(Instance* in, PyObject* state)
 {
     if (state != in->ser_state) {
-        PyObject* bytes = PyObject_CallMethodOneArg(in->cls, s_to_bytes, state);
+        PyObject* bytes = PyObject_CallMethodObjArgs(in->cls, s_to_bytes, state, NULL);
         if (bytes == NULL) return NULL;
         if (!PyBytes_Check(bytes)) {
             PyErr_Format(PyExc_TypeError, "_fmu_state_to_bytes returned %R, not bytes", bytes);
@@ -930,7 +942,7 @@ FMI2_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate 
     }
     PyObject* bytes = serialized(in, (PyObject*)FMUstate);
     if (bytes == NULL) END_CALL(py_failure(in, "fmi2SerializedFMUstateSize"));
-    *size = (size_t)PyBytes_GET_SIZE(bytes);
+    *size = (size_t)PyBytes_Size(bytes);
     END_CALL(fmi2OK);
 }
 
@@ -944,13 +956,13 @@ FMI2_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUst
     }
     PyObject* bytes = serialized(in, (PyObject*)FMUstate);
     if (bytes == NULL) END_CALL(py_failure(in, "fmi2SerializeFMUstate"));
-    size_t n = (size_t)PyBytes_GET_SIZE(bytes);
+    size_t n = (size_t)PyBytes_Size(bytes);
     if (size < n) {
         log_text(in, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: size %zu is less than"
                  " the %zu bytes fmi2SerializedFMUstateSize gave", size, n);
         END_CALL(fmi2Error);
     }
-    memcpy(serializedState, PyBytes_AS_STRING(bytes), n);
+    memcpy(serializedState, PyBytes_AsString(bytes), n);
     END_CALL(fmi2OK);
 }
 
@@ -964,7 +976,7 @@ FMI2_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c,
         END_CALL(fmi2Error);
     }
     PyObject* bytes = PyBytes_FromStringAndSize(serializedState, (Py_ssize_t)size);
-    PyObject* state = bytes ? PyObject_CallMethodOneArg(in->cls, s_from_bytes, bytes) : NULL;
+    PyObject* state = bytes ? PyObject_CallMethodObjArgs(in->cls, s_from_bytes, bytes, NULL) : NULL;
     Py_XDECREF(bytes);
     if (state == NULL) END_CALL(py_failure(in, "fmi2DeSerializeFMUstate"));
     PyObject* old = (PyObject*)*FMUstate;
@@ -1025,10 +1037,7 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
     PyObject* t = PyFloat_FromDouble(currentCommunicationPoint);
     PyObject* h = PyFloat_FromDouble(communicationStepSize);
     PyObject* r = NULL;
-    if (t != NULL && h != NULL) {
-        PyObject* args[3] = {in->slave, t, h};
-        r = PyObject_VectorcallMethod(s_do_step, args, 3 | PY_VECTORCALL_ARGUMENTS_OFFSET, NULL);
-    }
+    if (t != NULL && h != NULL) r = PyObject_CallMethodObjArgs(in->slave, s_do_step, t, h, NULL);
     Py_XDECREF(t);
     Py_XDECREF(h);
     if (r == NULL) END_CALL(py_failure(in, "fmi2DoStep"));

@@ -1,10 +1,10 @@
 """The FMUs driven from a C host (``benchmarks/fmi_host_bench.c``, compiled with gcc).
 
-A C program has no Python thread state on its thread; PythonFMU 0.7.0 would create and delete
-one around every FMI call.  ``HsvSlave`` keeps the stepping thread's state alive
-(``_pin_thread_state``): the C host must get the same values as fmpy, and a step must cost it
+A C program has no Python thread state on its thread; PythonFMU 0.7.0's library created and
+deleted one around every FMI call.  The project's FMI library (``fmus/native/hsv_fmi2.c``) keeps
+a state for each such thread: the C host must get the same values as fmpy, a step must cost it
 less than fmpy's own ``setReal``/``doStep``/``getReal`` (measured: actuator ~4.5 us per step
-from C, ~11 us through fmpy, ~28 us from C without the kept state).
+from C, ~11 us through fmpy, ~28 us from C without the kept state), and it must exit cleanly.
 """
 from __future__ import annotations
 
@@ -51,10 +51,9 @@ def _run_c_host(exe: Path, unzip_dir: Path, md, inputs: dict, outs: list[int]) -
     proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=600)
     lines = proc.stdout.splitlines()
     best = [float(ln.split()[1]) for ln in lines if ln.startswith("best_us_per_step ")]
-    # the exit status is not checked: PythonFMU's Py_Finalize at the exit of a bare C host has
-    # crashed in numpy/scipy teardown after every FMI call succeeded, with or without the kept
-    # state (docs/fmus.md)
-    assert best, f"C host failed (exit status {proc.returncode}):\n{proc.stderr[-2000:]}"
+    # PythonFMU's library ran Py_Finalize at the exit of a bare C host and crashed there (numpy
+    # and scipy teardown, exit -6 / -11); the project's FMI library never finalizes
+    assert best and proc.returncode == 0, f"C host failed (exit status {proc.returncode}):\n{proc.stderr[-2000:]}"
     last = {int(ln.split()[1]): float(ln.split()[2]) for ln in lines if ln.startswith("last_output ")}
     return best[0], last
 
