@@ -28,7 +28,7 @@ The FMUs:
 * LQR controller (``HsvLqrController``, v_alpha): setReal (every Real input: the trim) +
   doStep + getReal (every Real output).
 
-Builds the FMUs into ``build/fmus`` (cached, :mod:`fmus.build`) unless ``--fmu-dir`` is given.
+Builds the FMUs into the FMU cache (:mod:`fmus.build`) unless ``--fmu-dir`` is given.
 Times are the best of several repeats of a loop, the variants interleaved within every repeat
 (this is a shared VM: the minimum is the least disturbed); every repeat restarts from the
 start state (``setFMUstate``) so the unstable short period never grows.
@@ -191,17 +191,13 @@ def fmu_loops(fmu, state0, inputs, values, outs, h_s=H_S, tag=""):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fmu-dir", help="folder with the built FMUs (default: build them into build/fmus)")
+    ap.add_argument("--fmu-dir", help="folder with the built FMUs (default: build them into the FMU cache)")
     args = ap.parse_args(argv)
     if args.fmu_dir:
         paths = {p.stem: p for p in Path(args.fmu_dir).glob("*.fmu")}
-    else:  # fmus/build.py by path ("build" is also a PyPI package)
-        import importlib.util
-        spec = importlib.util.spec_from_file_location("hsv_fmus_build", ROOT / "fmus" / "build.py")
-        build = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = build
-        spec.loader.exec_module(build)
-        paths = build.build_all(ROOT / "build" / "fmus")
+    else:
+        from fmus.build import build_all
+        paths = build_all()
 
     from hsv_components.trim import trim
     from hsv_components.truth_model import TruthModel

@@ -95,9 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=1000)
     args = ap.parse_args(argv)
-    sys.path.insert(0, str(ROOT / "fmus"))
-    from build import build_all
-    from native_build import build_library, install_library
+    from fmus.build import build_all
+    from fmus.native_build import build_library, install_library
     from pythonfmu.builder import FmuBuilder
 
     with tempfile.TemporaryDirectory(prefix="hsv_bench_inst_") as tmp:

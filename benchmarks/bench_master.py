@@ -182,7 +182,6 @@ def same_results(dir_a: Path, dir_b: Path) -> bool:
 
 
 def _build_fmus(fmu_dir: Path) -> None:
-    sys.path.insert(0, str(ROOT / "fmus"))
     from fmus.build import build_all
     build_all(fmu_dir)
 

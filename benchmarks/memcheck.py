@@ -74,8 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--valgrind-fmus", nargs="*", default=["HsvActuator", "HsvImcController", "HsvSensor"])
     args = ap.parse_args(argv)
-    sys.path.insert(0, str(ROOT / "fmus"))
-    from build import build_all
+    from fmus.build import build_all
     bad = False
     with tempfile.TemporaryDirectory(prefix="hsv_memcheck_") as tmp:
         tmp = Path(tmp)
@@ -109,8 +108,11 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  ! {k}: {' < '.join(f[:8])}")
             bad |= bool(in_library or freed)
         # ---- 2. CPython's debug allocator
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-        from stress_processes import KINDS, write_scenarios
+        import importlib.util
+        spec = importlib.util.spec_from_file_location("stress_processes", STRESS)
+        stress = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(stress)
+        KINDS, write_scenarios = stress.KINDS, stress.write_scenarios
         scenarios = write_scenarios(tmp)
         env = dict(_env(), PYTHONMALLOC="debug", PYTHONDEVMODE="1")
         print("PYTHONMALLOC=debug -X dev:")

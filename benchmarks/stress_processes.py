@@ -248,9 +248,7 @@ def main(argv: list[str] | None = None) -> int:
         return child_reinstantiate(Path(args.fmu_dir).resolve(), args.cycles, args.only)
     if args.processes < 1 or args.parallel < 1:
         ap.error("--processes and --parallel must be >= 1")
-    sys.path.insert(0, str(ROOT))
-    sys.path.insert(0, str(ROOT / "fmus"))
-    from build import build_all  # fmus/build.py
+    from fmus.build import build_all
 
     with tempfile.TemporaryDirectory(prefix="hsv_stress_") as tmp:
         work = Path(tmp)

@@ -22,13 +22,19 @@ equals the current one is not rebuilt (``force=True`` rebuilds anyway).
 To add an FMU (the controllers): write ``fmus/<name>_fmu.py`` with one ``HsvSlave`` subclass
 and append an :class:`FmuSpec` to :data:`FMUS`.
 
-Command line: ``hsv-cosim build-fmus [-o DIR] [--force]`` or ``python fmus/build.py``.
+Destination: by default the per-user cache folder, ``$XDG_CACHE_HOME/hsv-cosim/fmus`` (else
+``~/.cache/hsv-cosim/fmus``), or ``$HSV_COSIM_FMU_DIR``: every command (``build-fmus``,
+``run``, ``campaign``, ``export-ssp``, ...) uses the same cache unless given ``--fmu-dir``.
+
+Command line: ``hsv-cosim build-fmus [-o DIR] [--force]`` or ``python -m fmus.build``.
 """
 from __future__ import annotations
 
 import argparse
 import hashlib
 import json
+import os
+import re
 import shutil
 import sys
 import tempfile
@@ -37,11 +43,29 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
+import hsv_components
+
+from .hsv_fmu_support.runtime import MANIFEST_NAME, package_files, package_hash
+from .native_build import SOURCE as NATIVE_SOURCE
+from .native_build import build_library, install_library
+
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
 SUPPORT_DIR = HERE / "hsv_fmu_support"
-LIBRARY_DIR = ROOT / "hsv_components"
-DEFAULT_DEST = ROOT / "build" / "fmus"
+LIBRARY_DIR = Path(hsv_components.__file__).resolve().parent
+
+
+def default_fmu_dir() -> Path:
+    """The FMU cache every command uses by default (see the module docstring)."""
+    explicit = os.environ.get("HSV_COSIM_FMU_DIR")
+    if explicit:
+        return Path(explicit)
+    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache) / "hsv-cosim" / "fmus"
+
+
+#: the default FMU folder when this module was imported (:func:`default_fmu_dir` reads the
+#: environment at each call)
+DEFAULT_DEST = default_fmu_dir()
 #: capability flags passed to the PythonFMU builder
 BUILD_OPTIONS = {"needsExecutionTool": False, "canGetAndSetFMUstate": True,
                  "canSerializeFMUstate": True}
@@ -49,11 +73,6 @@ BUILD_OPTIONS = {"needsExecutionTool": False, "canGetAndSetFMUstate": True,
 RUNTIME_PACKAGES = ("numpy", "scipy", "numba", "llvmlite")
 _CACHE_SUFFIX = ".build.json"
 
-if str(HERE) not in sys.path:  # hsv_fmu_support is imported from here at build time
-    sys.path.insert(0, str(HERE))
-from hsv_fmu_support.runtime import MANIFEST_NAME, package_files, package_hash  # noqa: E402
-from native_build import SOURCE as NATIVE_SOURCE  # noqa: E402
-from native_build import build_library, install_library  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -85,16 +104,19 @@ class BuildResult:
 
 
 def requirements_text() -> str:
-    """``requirements.txt`` of the FMUs: the pins of pyproject.toml (else the installed versions)."""
+    """``requirements.txt`` of the FMUs: hsv-cosim's pins of the run-time packages (its
+    installed metadata, which pyproject.toml made), else the installed versions."""
     pins: dict[str, str] = {}
-    pyproject = ROOT / "pyproject.toml"
-    if pyproject.is_file():
-        import tomllib
-        deps = tomllib.loads(pyproject.read_text())["project"]["dependencies"]
-        for dep in deps:
-            name = dep.split("==")[0].split(">")[0].split("<")[0].strip().lower()
-            if name in RUNTIME_PACKAGES:
-                pins[name] = dep.strip()
+    try:
+        deps = metadata.requires("hsv-cosim") or []
+    except metadata.PackageNotFoundError:
+        deps = []
+    for dep in deps:
+        if ";" in dep:  # an extra's requirement
+            continue
+        name = re.split(r"[=<>!~\[ ]", dep, maxsplit=1)[0].strip().lower()
+        if name in RUNTIME_PACKAGES:
+            pins[name] = dep.strip()
     for name in RUNTIME_PACKAGES:
         if name not in pins:
             pins[name] = f"{name}=={metadata.version(name)}"
@@ -162,22 +184,23 @@ def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, list[Path]]:
     return script, project
 
 
-def build_fmu(spec: FmuSpec, dest_dir: str | Path = DEFAULT_DEST, force: bool = False) -> BuildResult:
-    """Build one FMU into ``dest_dir`` unless its cached hash is current (see module doc)."""
-    import hsv_components  # noqa: F401  (the builder must import the library from its home,
-    # not from the staging copy: numba caches compiled kernels by source path)
+def build_fmu(spec: FmuSpec, dest_dir: str | Path | None = None, force: bool = False) -> BuildResult:
+    """Build one FMU into ``dest_dir`` (default: :func:`default_fmu_dir`) unless its cached hash
+    is current (see the module docstring)."""
+    # hsv_components is imported from its home (module level), not from the staging copy:
+    # numba caches compiled kernels by source path
     from pythonfmu.builder import FmuBuilder
 
-    from hsv_fmu_support.model_description import patch_fmu
+    from .hsv_fmu_support.model_description import patch_fmu
 
     t0 = time.perf_counter()
-    dest_dir = Path(dest_dir)
+    dest_dir = Path(dest_dir) if dest_dir is not None else default_fmu_dir()
     dest_dir.mkdir(parents=True, exist_ok=True)
     fmu = dest_dir / f"{spec.model_identifier}.fmu"
     digest = source_hash(spec)
     if not force and fmu.is_file() and _cached_hash(fmu) == digest:
         return BuildResult(fmu, False, time.perf_counter() - t0, digest)
-    saved_path = list(sys.path)
+    saved_path = list(sys.path)  # PythonFMU's builder puts the staging folder on sys.path
     saved_modules = set(sys.modules)
     staging = ""
     try:
@@ -225,7 +248,7 @@ def _validate(fmu: Path) -> None:
                            + "\n  ".join(problems))
 
 
-def build_all(dest_dir: str | Path = DEFAULT_DEST, force: bool = False) -> dict[str, Path]:
+def build_all(dest_dir: str | Path | None = None, force: bool = False) -> dict[str, Path]:
     """Build (or reuse from the cache) every FMU of :data:`FMUS` into ``dest_dir``.
 
     Returns
@@ -238,8 +261,10 @@ def build_all(dest_dir: str | Path = DEFAULT_DEST, force: bool = False) -> dict[
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="fmus/build.py", description=__doc__.splitlines()[0])
-    ap.add_argument("-o", "--output", default=str(DEFAULT_DEST), help="destination folder")
+    ap = argparse.ArgumentParser(prog="hsv-cosim build-fmus", description=__doc__.splitlines()[0]
+                                 + f": {', '.join(s.model_identifier for s in FMUS)}")
+    ap.add_argument("-o", "--output", default=str(default_fmu_dir()),
+                    help="destination folder (default: the per-user FMU cache, %(default)s)")
     ap.add_argument("--force", action="store_true", help="rebuild even if the cache is current")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -253,6 +278,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    if str(ROOT) not in sys.path:
-        sys.path.insert(0, str(ROOT))
     raise SystemExit(main())

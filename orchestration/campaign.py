@@ -107,7 +107,6 @@ from .campaign_schema import (NOISE_SEED_PARAMETER, SENSOR_FMU, BandCriterion, C
                               CompletedCriterion, MaxDurationCriterion, campaign_fmu_problems)
 from .scenario import Scenario, ScenarioError, load_scenario, si_parameter_name, unit_suffix
 
-ROOT = Path(__file__).resolve().parents[1]
 PLAN_FORMAT = 1
 #: the files and folders of a campaign in its output folder (``restart`` deletes these only)
 CAMPAIGN_FILES = ("plan.json", "cases.jsonl", "cases.csv", "summary.json")
@@ -488,8 +487,7 @@ def _on_sigint(signum, frame):  # installed in local workers (the parent sees th
 
 
 def _worker_init(root: str) -> None:
-    if root not in sys.path:
-        sys.path.insert(0, root)
+    del root  # the packages are installed: a spawned worker imports them as the parent does
     signal.signal(signal.SIGINT, _on_sigint)
 
 
@@ -530,8 +528,6 @@ def run_case(task: CaseTask) -> dict:
     t0, t1 = sc_base.scenario.start_time_s, sc_base.scenario.stop_time_s
     try:
         _IN_CASE = True
-        if str(ROOT) not in sys.path:
-            sys.path.insert(0, str(ROOT))
         from .master import RunStopped
         from .results import load_results
         from .run import run_scenario
@@ -772,7 +768,7 @@ def _run_local(tasks: list[CaseTask], workers: int, max_cases_per_worker: int,
     interrupted = False
     while pending and not interrupted:
         ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                                 initargs=(str(ROOT),), max_tasks_per_child=max_cases_per_worker)
+                                 initargs=("",), max_tasks_per_child=max_cases_per_worker)
         inflight: dict = {}
         abandon = False
         try:
@@ -915,8 +911,6 @@ def _fmu_tables(sc: Scenario, fmu_dir: Path | None) -> tuple[dict, dict, dict[st
 
     from .run import _fmu_paths
     from .scenario import variable_table
-    if str(ROOT) not in sys.path:
-        sys.path.insert(0, str(ROOT))
     paths = _fmu_paths(sc, fmu_dir)
     variables, ranges, hashes = {}, {}, {}
     for name, comp in sc.components.items():

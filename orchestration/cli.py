@@ -11,7 +11,7 @@ Sub-commands so far (the truth model, its trim, linearization, calibration and t
 * ``hsv-cosim cdm-fit [--write]`` and ``hsv-cosim cdm-validate [--json]``
 * ``hsv-cosim report [-o DIR]``: trims, linearization, CDM fit and validation, with plots.
 * ``hsv-cosim build-fmus [-o DIR] [--force]``: build every FMU of ``fmus/build.py`` (cached by a
-  hash of their sources; default DIR ``build/fmus``).
+  hash of their sources; default DIR: the per-user FMU cache, :func:`fmus.build.default_fmu_dir`).
 * ``hsv-cosim campaign SCENARIO [-o DIR] [--workers N] [--scheduler ADDRESS] [--cases N] [--restart]``:
   the scenario's ``[campaign]`` (robustness cases in parallel, local or on Dask; resumable;
   ``orchestration/campaign.py``) and ``hsv-cosim campaign-plot DIR`` (its plots).
@@ -268,19 +268,30 @@ def cmd_reference_thesis(args) -> int:
     return 0
 
 
+def cmd_scenarios(args) -> int:
+    from orchestration.shipped import copy_scenarios, describe, shipped_dir, shipped_scenarios
+    if args.copy:
+        try:
+            copied = copy_scenarios(args.copy, force=args.force)
+        except FileExistsError as exc:
+            print(f"hsv-cosim scenarios: {exc}", file=sys.stderr)
+            return 2
+        except OSError as exc:
+            print(f"hsv-cosim scenarios: cannot copy into {args.copy}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
+        print(f"copied {len(copied)} scenarios into {args.copy}")
+        return 0
+    found = shipped_scenarios()
+    width = max(map(len, found), default=0)
+    for name, path in found.items():
+        print(f"{name:{width}s}  {describe(path)}")
+    print(f"({len(found)} scenarios in {shipped_dir()}; run one with: hsv-cosim run NAME)")
+    return 0
+
+
 def cmd_build_fmus(args) -> int:
-    import importlib.util
-    from pathlib import Path
-    script = Path(__file__).resolve().parents[1] / "fmus" / "build.py"
-    if not script.is_file():
-        print(f"hsv-cosim build-fmus: error: {script} not found (the FMU sources live in the"
-              " source checkout, not in an installed package)", file=sys.stderr)
-        return 2
-    spec = importlib.util.spec_from_file_location("hsv_fmus_build", script)
-    build = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = build
-    spec.loader.exec_module(build)
-    return build.main(["-o", args.output] + (["--force"] if args.force else []))
+    from fmus.build import main as build_main
+    return build_main((["-o", args.output] if args.output else []) + (["--force"] if args.force else []))
 
 
 def cmd_run(args) -> int:
@@ -531,10 +542,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="base step of the OSP fixed-step algorithm [s] (default 0.01)")
     p.add_argument("--fmu-dir", default=None, help="where the FMUs are built and cached")
     p.set_defaults(func=cmd_export_ssp)
-    p = sub.add_parser("build-fmus", help="build the FMUs (plant, CDM plant, actuator) into a folder")
-    p.add_argument("-o", "--output", default="build/fmus", help="destination folder (default build/fmus)")
+    from fmus.build import FMUS, default_fmu_dir
+    p = sub.add_parser("build-fmus", help=f"build the {len(FMUS)} FMUs"
+                       f" ({', '.join(s.model_identifier for s in FMUS)}) into the FMU cache or a folder")
+    p.add_argument("-o", "--output", default=None,
+                   help=f"destination folder (default: the per-user FMU cache, {default_fmu_dir()},"
+                        " which every command uses; $HSV_COSIM_FMU_DIR overrides it)")
     p.add_argument("--force", action="store_true", help="rebuild even if the source hash is unchanged")
     p.set_defaults(func=cmd_build_fmus)
+    p = sub.add_parser("scenarios", help="list the shipped scenarios (run one by its name:"
+                       " hsv-cosim run thesis_mach_tracking); --copy DIR copies them out to edit")
+    p.add_argument("--copy", metavar="DIR", default=None, help="copy every shipped scenario into DIR")
+    p.add_argument("--force", action="store_true", help="with --copy: overwrite files that exist")
+    p.set_defaults(func=cmd_scenarios)
     p = sub.add_parser("plot", help="plots in the thesis's units from a run (or reference) folder")
     p.add_argument("run_dir")
     p.add_argument("-o", "--output", default=None, help="output folder (default RUN_DIR/plots)")
@@ -576,6 +596,13 @@ def main(argv: list[str] | None = None) -> int:
     line per problem naming the file, the key, the value and what is allowed; 3 a run or a
     comparison that did not reach its end (the reason is printed and recorded); 130 Ctrl-C."""
     args = build_parser().parse_args(argv)
+    from orchestration.shipped import resolve_scenario, unknown_scenario_hint
+    if isinstance(getattr(args, "scenario", None), str):  # a path, or a shipped scenario's name
+        resolved = resolve_scenario(args.scenario)
+        if not resolved.exists():
+            print(f"hsv-cosim {args.command}: {unknown_scenario_hint(args.scenario)}", file=sys.stderr)
+            return 2
+        args.scenario = str(resolved)
     from orchestration.master import MasterError
     from orchestration.results import OutputFolderError, RunFolderError
     from orchestration.scenario import ScenarioError

@@ -89,20 +89,8 @@ def _fmu_paths(sc: Scenario, fmu_dir: Path | None) -> dict[str, Path]:
     need = {c.fmu for c in sc.components.values() if c.fmu in BUILTIN_MODEL_IDENTIFIERS}
     paths: dict[str, Path] = {}
     if need:
-        root = Path(__file__).resolve().parents[1]
-        if str(root / "fmus") not in sys.path:
-            sys.path.insert(0, str(root / "fmus"))
-        # fmus/build.py by path, as `hsv-cosim build-fmus` loads it (a console script does not
-        # have the project root on sys.path, so `import fmus.build` fails there)
-        build = sys.modules.get("hsv_fmus_build")
-        if build is None:
-            import importlib.util
-            spec = importlib.util.spec_from_file_location("hsv_fmus_build", root / "fmus" / "build.py")
-            build = importlib.util.module_from_spec(spec)
-            sys.modules[spec.name] = build
-            spec.loader.exec_module(build)
-        DEFAULT_DEST, FMUS, build_fmu = build.DEFAULT_DEST, build.FMUS, build.build_fmu
-        dest = fmu_dir or DEFAULT_DEST
+        from fmus.build import FMUS, build_fmu, default_fmu_dir
+        dest = fmu_dir or default_fmu_dir()
         by_id = {s.model_identifier: s for s in FMUS}
         for kind in sorted(need):
             spec = by_id.get(BUILTIN_MODEL_IDENTIFIERS[kind])
@@ -271,10 +259,7 @@ def initialize(master: Master, sc: Scenario) -> None:
 
 def _plant_support():
     """``fmus/hsv_fmu_support/plant.py``: the plant FMU's parameter record and start values."""
-    root = Path(__file__).resolve().parents[1]
-    if str(root / "fmus") not in sys.path:
-        sys.path.insert(0, str(root / "fmus"))
-    from hsv_fmu_support import plant
+    from fmus.hsv_fmu_support import plant
     return plant
 
 

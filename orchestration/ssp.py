@@ -165,10 +165,7 @@ def _start_value(md_var) -> Any:
 
 def _plant_trim(kind: str, values: dict[str, Any]) -> tuple[float, float, str]:
     """(trim elevator, trim fuel-to-air ratio, how) of a plant with these parameter values."""
-    root = Path(__file__).resolve().parents[1]
-    if str(root / "fmus") not in sys.path:
-        sys.path.insert(0, str(root / "fmus"))
-    from hsv_fmu_support.plant import vehicle_parameters
+    from fmus.hsv_fmu_support.plant import vehicle_parameters
     mode = int(values["init_mode"])
     if mode == 1:
         de, phi = float(values["elevator_rad"]), float(values["fuel_air_ratio"])
@@ -372,7 +369,8 @@ def export_ssp(scenario_path: str | Path, out_path: str | Path, fmu_dir: str | P
     out_path : path
         The ``.ssp`` file to write.
     fmu_dir : path, optional
-        Where the built-in FMUs are built and cached (default ``build/fmus``).
+        Where the built-in FMUs are built and cached (default: the per-user FMU cache,
+        :func:`fmus.build.default_fmu_dir`).
     step_size_s : float
         ``baseStepSize`` of the OSP fixed-step algorithm [s], a whole number of nanoseconds.
 

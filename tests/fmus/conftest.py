@@ -107,15 +107,9 @@ class FmuHandle:
 
 
 def load_build_module():
-    """``fmus/build.py`` as a module (by path: ``build`` is also the name of a PyPI package)."""
-    import importlib.util
-    mod = sys.modules.get("hsv_fmus_build")
-    if mod is None:
-        spec = importlib.util.spec_from_file_location("hsv_fmus_build", FMUS_DIR / "build.py")
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["hsv_fmus_build"] = mod
-        spec.loader.exec_module(mod)
-    return mod
+    """:mod:`fmus.build` (an installed package of hsv-cosim)."""
+    import fmus.build
+    return fmus.build
 
 
 @pytest.fixture(scope="session")

@@ -22,7 +22,7 @@ from conftest import ACTUATOR, CDM_PLANT, PLANT
 pytestmark = pytest.mark.integration
 
 def test_library_compiles_without_a_warning(tmp_path):
-    from native_build import CFLAGS, SOURCE, _compiler, _python_include
+    from fmus.native_build import CFLAGS, SOURCE, _compiler, _python_include
     out = tmp_path / "lib.so"
     proc = subprocess.run([_compiler(), *CFLAGS, "-Werror", f"-I{_python_include()}", "-o", str(out),
                            str(SOURCE), "-lpthread"], capture_output=True, text=True)
@@ -35,7 +35,7 @@ def test_library_compiles_without_a_warning(tmp_path):
 
 @pytest.mark.parametrize("name", [PLANT, CDM_PLANT, ACTUATOR])
 def test_fmu_carries_the_projects_library_and_its_guid(fmu_paths, model_descriptions, name, tmp_path):
-    from native_build import build_library
+    from fmus.native_build import build_library
     md = model_descriptions[name]
     with zipfile.ZipFile(fmu_paths[name]) as z:
         names = z.namelist()

@@ -89,13 +89,7 @@ def slave_fmus(tmp_path_factory) -> dict[str, Path]:
 @pytest.fixture(scope="session")
 def hsv_fmu_dir(tmp_path_factory) -> Path:
     """The project's FMUs (plant, CDM plant, actuator, IMC controller), built once per session."""
-    import importlib.util
-    mod = sys.modules.get("hsv_fmus_build")
-    if mod is None:  # by path: ``build`` is also the name of a PyPI package
-        spec = importlib.util.spec_from_file_location("hsv_fmus_build", FMUS_DIR / "build.py")
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["hsv_fmus_build"] = mod
-        spec.loader.exec_module(mod)
+    import fmus.build as mod
     dest = tmp_path_factory.mktemp("hsv_fmus")
     mod.build_all(dest)
     return dest
