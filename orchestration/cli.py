@@ -297,9 +297,12 @@ def cmd_build_fmus(args) -> int:
 def cmd_run(args) -> int:
     from pathlib import Path
     from orchestration.master import RunStopped
+    from orchestration.progress import setup_step
     from orchestration.run import run_scenario, validate_scenario
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
-    validate_scenario(args.scenario, fmu_dir)  # every problem at once, before anything runs
+    with setup_step("checking the scenario and preparing the FMUs (built on a first run or after"
+                    " an edit)", enabled=not args.quiet):
+        sc, _ = validate_scenario(args.scenario, fmu_dir)  # every problem at once, before anything runs
     try:
         res = run_scenario(args.scenario, Path(args.output), fmu_dir=fmu_dir, progress=not args.quiet)
     except RunStopped as exc:  # initialization failed (recorded in the metadata)
@@ -314,9 +317,16 @@ def cmd_run(args) -> int:
         return 1
     st = res.statistics
     print(f"{'completed' if res.completed else 'INTERRUPTED' if res.interrupted else 'STOPPED'}: {res.stop_reason}")
-    print(f"  {st['accepted_steps']} accepted, {st['rejected_steps']} rejected steps; h in "
-          f"[{st['smallest_step_s']}, {st['largest_step_s']}] s; wall {st['wall_time_s']:.2f} s "
-          f"(master {st['master_time_s']:.2f} s); results in {res.out_dir}")
+    simulated = res.metadata.get("end_time_s", 0.0) - res.metadata.get("start_time_s", 0.0)
+    factor = f", {simulated / st['wall_time_s']:.1f}x real time" if st["wall_time_s"] > 0 else ""
+    h_range = (f"h in [{st['smallest_step_s']:.3g}, {st['largest_step_s']:.3g}] s"
+               if st["smallest_step_s"] is not None else "no step accepted")
+    print(f"  {st['accepted_steps']} accepted, {st['rejected_steps']} rejected steps; {h_range};"
+          f" loop {st['wall_time_s']:.2f} s{factor} (master {st['master_time_s']:.2f} s); results in {res.out_dir}")
+    h_min = getattr(sc.master, "h_min_s", None) if sc.master.mode != "fixed" else None
+    if h_min is not None and st["smallest_step_s"] is not None and st["smallest_step_s"] < h_min:
+        print(f"  (steps below h_min_s = {h_min:g} s are the ones shortened to land on an output or"
+              " event time)")
     for p in res.problems:
         print(f"  not written: {p}")
     from orchestration.limits_report import limits_lines

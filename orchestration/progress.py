@@ -13,9 +13,14 @@ Example::
 """
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
-from typing import TextIO
+from typing import Iterator, TextIO
+
+#: the fraction done and the elapsed time below which the time left is not estimated yet
+_ETA_MIN_FRACTION = 0.01
+_ETA_MIN_ELAPSED_S = 2.0
 
 
 def _clock(seconds: float) -> str:
@@ -50,10 +55,11 @@ class ProgressBar:
     def line(self, done: float, fields: str = "") -> str:
         f = self.fraction(done)
         elapsed = time.perf_counter() - self.t0
-        eta = elapsed * (1.0 - f) / f if f > 0.0 else float("inf")
+        early = f < _ETA_MIN_FRACTION and elapsed < _ETA_MIN_ELAPSED_S  # too little to extrapolate
+        eta = elapsed * (1.0 - f) / f if f > 0.0 and not early else float("inf")
         filled = int(round(f * self.width))
         bar = "#" * filled + "-" * (self.width - filled)
-        left = _clock(eta) if eta != float("inf") else "?"
+        left = _clock(eta) if eta != float("inf") else "…"
         return (f"[{bar}] {100.0 * f:5.1f}%  {done:.6g}/{self.total:.6g}{(' ' + self.unit) if self.unit else ''}"
                 f"{('  ' + fields) if fields else ''}  elapsed {_clock(elapsed)}  left {left}")
 
@@ -76,6 +82,10 @@ class ProgressBar:
         self.stream.flush()
         self._drawn = True
 
+    def restart_clock(self) -> None:
+        """Count elapsed time (and the time left) from now: the loop, not the set-up before it."""
+        self.t0 = time.perf_counter()
+
     def close(self, message: str = "") -> None:
         if not self.enabled:
             return
@@ -84,3 +94,21 @@ class ProgressBar:
         if message:
             self.stream.write(message + "\n")
         self.stream.flush()
+
+
+@contextlib.contextmanager
+def setup_step(what: str, enabled: bool = True, stream: TextIO | None = None) -> Iterator[None]:
+    """Announce a set-up step before a run ("building the FMUs…") and its duration after it,
+    so that set-up time is never mistaken for the run's own (the bar counts the loop only)."""
+    stream = stream if stream is not None else sys.stderr
+    if not enabled:
+        yield
+        return
+    stream.write(f"{what}…")
+    stream.flush()
+    t0 = time.perf_counter()
+    try:
+        yield
+    finally:
+        stream.write(f" {time.perf_counter() - t0:.1f} s\n")
+        stream.flush()

@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from .master import Connection, FmuInstance, Master, MasterError, MasterOptions, RunStatistics, RunStopped
-from .progress import ProgressBar
+from .progress import ProgressBar, setup_step
 from .results import (NO_STOP_REASON_YET, OutputFolderError, ResultsWriteError, ResultWriter, prepare_output_dir,
                       remove_stale_results, write_metadata)
 from .scenario import Event, Scenario, ScenarioError, check_against_fmus, load_scenario, variable_table
@@ -441,9 +441,11 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
     with _InterruptWatch() as watch:
         try:
             try:
-                master = _instantiate(sc, paths)
-                phase = "initializing the FMUs"
-                initialize(master, sc)
+                with setup_step("loading and initializing the FMUs (a first run compiles the model"
+                                " kernels: about 10 s)", enabled=progress):
+                    master = _instantiate(sc, paths)
+                    phase = "initializing the FMUs"
+                    initialize(master, sc)
                 phase = "opening the result files"
                 cols = sc.outputs.variables or [f"{n}.{v.name}" for n, i in master.instances.items()
                                                 for v in i.md.modelVariables
@@ -474,8 +476,9 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
                         k += 1
                     next_out[0] = k
                     if bar.due():
-                        el = time.perf_counter() - t_wall
-                        bar.update(t_s, f"{(t_s - t0) / max(el, 1e-9):6.1f}x real time  h {h_s:.3g} s  "
+                        el = time.perf_counter() - bar.t0  # the loop's own time, not the set-up's
+                        rt = f"{(t_s - t0) / el:6.1f}x" if el >= 0.5 else "     …"  # too early to say
+                        bar.update(t_s, f"{rt} real time  h {h_s:.3g} s  "
                                         f"{master.stats.accepted_steps} steps ({master.stats.rejected_steps} rejected)")
 
                 master.run(t1, stops_s=out_times, on_step=on_step, before_step=events.apply,
@@ -522,7 +525,9 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
                     meta["interrupt_landed_in"] = _where_interrupt_landed(master)
                 if bar is not None and progress:
                     with contextlib.suppress(Exception):
-                        bar.update(master.time_s(), f"{master.stats.accepted_steps} steps", force=True)
+                        el = time.perf_counter() - bar.t0
+                        bar.update(master.time_s(), f"{(master.time_s() - t0) / max(el, 1e-9):.1f}x real time  "
+                                                    f"{master.stats.accepted_steps} steps", force=True)
                         bar.close()
                 stats = master.stats.to_dict() if master is not None else RunStatistics().to_dict()
                 meta.update({

@@ -48,3 +48,24 @@ def test_fraction_is_kept_in_0_1_and_a_start_offset_is_honoured():
 def test_a_bar_with_nothing_to_do_is_refused():
     with pytest.raises(ValueError, match="total=1.0 must be greater than start=1.0"):
         ProgressBar(1.0, start=1.0)
+
+
+def test_no_time_left_is_guessed_from_the_first_moments():
+    import io
+    bar = ProgressBar(2200.0, stream=io.StringIO())
+    assert bar.line(0.001).endswith("left …")  # 5e-7 of the run after a few microseconds
+    bar.t0 -= 3.0  # three seconds in: an estimate
+    assert not bar.line(0.001).endswith("left …")
+
+
+def test_setup_steps_are_announced_with_their_duration():
+    import io
+    from orchestration.progress import setup_step
+    out = io.StringIO()
+    with setup_step("building the FMUs", stream=out):
+        pass
+    assert out.getvalue().startswith("building the FMUs… ") and out.getvalue().endswith(" s\n")
+    quiet = io.StringIO()
+    with setup_step("building the FMUs", enabled=False, stream=quiet):
+        pass
+    assert quiet.getvalue() == ""
