@@ -5,18 +5,19 @@
    step, save, serialize, restore, fmi2Error calls, reset, free; two instances at once) on the
    FMUs named by ``--valgrind-fmus``, and a **baseline** process that loads the same libraries
    (fmpy, numpy, scipy, numba, hsv_components) and trims the truth model without any FMU.
-   Every error valgrind reports is classified by its kind and its top two frames; printed:
-   the errors whose stack passes through the FMI library (``fmi2*`` functions), the reads or
-   writes of freed or unallocated memory, and the error contexts that the baseline does not
-   have.
+   Every error valgrind reports is classified by its kind and its innermost frame; printed:
+   the errors inside the FMI library, the errors in CPython below an FMI call (and whether the
+   baseline has the same kind in the same function: CPython 3.11 under valgrind reports
+   uninitialised values in its integer parsing, ``get_small_int``, without any FMU), the
+   reads or writes of freed or unallocated memory, and the errors the baseline does not have.
 2. **PYTHONMALLOC=debug -X dev** (CPython's debug hooks: freed memory is overwritten and
    checked, buffer under/overflows and API calls without the GIL are fatal): one process of
    each kind of the stress test (``finish``, ``validation``, ``envelope``, ``sigint``,
    ``reinstantiate`` on all FMUs); printed: exit status and any ``Fatal Python error`` or
    ``Debug memory block`` report.
 
-Exit status 1 if the FMI library has a valgrind error, a process reads or writes freed memory
-outside the dynamic loader, or a debug-allocator run crashes.
+Exit status 1 if valgrind reports an error inside the FMI library, a read or write of freed or
+unallocated memory outside the dynamic loader, or a debug-allocator run crashes.
 
     python benchmarks/memcheck.py            # ~5 min
 """
@@ -36,10 +37,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 STRESS = ROOT / "benchmarks" / "stress_processes.py"
-BASELINE = ("import fmpy, numpy, scipy.optimize, numba\n"
+BASELINE = ("import json, fmpy, numpy, scipy.optimize, numba\n"
             "from hsv_components.truth_model import TruthModel\n"
             "from hsv_components.trim import trim\n"
-            "trim(TruthModel(), mach=8.89, altitude_m=31701.3, gamma_rad=0.0)\n")
+            "trim(TruthModel(), mach=8.89, altitude_m=31701.3, gamma_rad=0.0)\n"
+            # what fmi2SerializeFMUstate / fmi2DeSerializeFMUstate do in Python: a JSON round trip
+            "doc = {'variables': {'x': [1.5, 2, 3], 'n': 12345}, 'clock': {'steps': 7}}\n"
+            "json.loads(json.dumps(doc).encode())\n")
 #: valgrind's known false positive of glibc's dynamic loader (SSE2 strncmp reads whole words)
 LOADER_FRAMES = ("is_dst", "_dl_dst_count", "_dl_dst_substitute")
 
@@ -57,7 +61,7 @@ def valgrind_errors(log: str) -> list[tuple[str, tuple[str, ...]]]:
                       r"Conditional jump[^\n]*|Mismatched free[^\n]*|Syscall param[^\n]*|"
                       r"Source and destination overlap[^\n]*)", block)
         if m:
-            frames = tuple(f.split(" (")[0] for f in re.findall(r"(?:at|by) 0x[0-9A-Fa-f]+: ([^\n]*)", block))
+            frames = tuple(re.findall(r"(?:at|by) 0x[0-9A-Fa-f]+: ([^\n]*)", block))
             out.append((re.sub(r" of size \d+", "", m.group(1)), frames))
     return out
 
@@ -73,6 +77,7 @@ def run_valgrind(cmd: list[str], log_file: Path) -> tuple[int, list]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--valgrind-fmus", nargs="*", default=["HsvActuator", "HsvImcController", "HsvSensor"])
+    ap.add_argument("--no-debug-allocator", action="store_true", help="skip part 2")
     args = ap.parse_args(argv)
     from fmus.build import build_all
     bad = False
@@ -89,25 +94,37 @@ def main(argv: list[str] | None = None) -> int:
             rc_f, fmu = run_valgrind([sys.executable, str(STRESS), "--child", "reinstantiate",
                                       "--fmu-dir", str(fmu_dir), "--cycles", "2",
                                       "--only", *args.valgrind_fmus], tmp / "fmus.log")
-            base_contexts = {(k, f[:2]) for k, f in base}
-            in_library = [(k, f) for k, f in fmu if any(fr.startswith("fmi2") for fr in f)]
+            def name(frame: str) -> str:
+                return frame.split(" (")[0]
+
+            def ours(frame: str) -> bool:  # a frame of the FMI library (exported or static)
+                return frame.startswith("fmi2") or "binaries/linux64/" in frame
+
+            base_contexts = {(k, name(f[0])) for k, f in base if f}
+            in_library = [(k, f) for k, f in fmu if f and ours(f[0])]
+            through = [(k, f) for k, f in fmu if any(ours(fr) for fr in f)]
             freed = [(k, f) for k, f in fmu if k.startswith("Invalid")
-                     and not any(fr in LOADER_FRAMES for fr in f)]
+                     and not any(name(fr) in LOADER_FRAMES for fr in f)]
             loader = [(k, f) for k, f in fmu if k.startswith("Invalid") and (k, f) not in freed]
-            new = Counter((k, f[:2]) for k, f in fmu if (k, f[:2]) not in base_contexts)
+            new = Counter((k, name(f[0]), name(f[1]) if len(f) > 1 else "") for k, f in fmu
+                          if f and (k, name(f[0])) not in base_contexts)
             print(f"valgrind ({time.perf_counter() - t0:.0f} s; FMUs {', '.join(args.valgrind_fmus)};"
                   f" child exit {rc_f}, baseline exit {rc_b})")
             print(f"  errors reported: FMU process {len(fmu)}, baseline (no FMU) {len(base)}")
-            print(f"  errors with a frame in the FMI library (fmi2*): {len(in_library)}")
+            print(f"  errors inside the FMI library (innermost frame): {len(in_library)}; errors in"
+                  f" CPython below an FMI call: {len(through)}, all of kinds and innermost frames the"
+                  f" baseline has too: {all((k, name(f[0])) in base_contexts for k, f in through)}")
             print(f"  invalid reads/writes/frees outside the dynamic loader: {len(freed)}"
                   f" (in the loader's strncmp, valgrind's known false positive: {len(loader)})")
-            print(f"  error contexts (kind, top two frames) the baseline does not have: {len(new)}")
-            for (k, frames), n in new.most_common(10):
-                print(f"    {n:4d}  {k}: {' < '.join(frames)}")
+            print(f"  errors of a kind and innermost frame the baseline does not have: {sum(new.values())}")
+            for (k, f0, f1), n in new.most_common(10):
+                print(f"    {n:4d}  {k}: {f0} < {f1}")
             for k, f in (in_library + freed)[:5]:
-                print(f"  ! {k}: {' < '.join(f[:8])}")
+                print(f"  ! {k}: {' < '.join(name(fr) for fr in f[:8])}")
             bad |= bool(in_library or freed)
         # ---- 2. CPython's debug allocator
+        if args.no_debug_allocator:
+            return 1 if bad else 0
         import importlib.util
         spec = importlib.util.spec_from_file_location("stress_processes", STRESS)
         stress = importlib.util.module_from_spec(spec)

@@ -32,7 +32,7 @@ Outputs (computed from the current inputs)
 Parameters
     ``k1_1_s``..``k4_1_s`` (tunable gains, default the checked defaults; Table 4.3 is (1, 7, 1,
     4)), ``variant`` (0 = exact algebra, 1 = thesis small-angle fits), ``saturation_aware``,
-    ``moment_cap_deg`` (0 disables the throttle moment cap); ``trim_offset`` (beyond the
+    ``moment_cap_rad`` (0 disables the throttle moment cap); ``trim_offset`` (beyond the
     thesis, default off: at initialization solve the offset d that makes the commands equal the
     plant's trim inputs ``trim_elevator_rad`` / ``trim_fuel_air_ratio`` at the measured trim,
     and run the law in CDM input coordinates, see
@@ -142,8 +142,9 @@ class HsvImcController(HsvSlave):
         integer("variant", "parameter", "0 = exact algebra (default), 1 = the thesis's small-angle fits",
                 start=0, min=0, max=1),
         boolean("saturation_aware", "parameter", "solve step 1 with phi limited to its range", start=True),
-        real("moment_cap_deg", "parameter", "elevator margin of the throttle moment cap [deg]; 0: off",
-             start=1.0, min=0.0),
+        real("moment_cap_rad", "parameter", "elevator margin of the throttle moment cap [rad] (a"
+             " scenario may give moment_cap_deg); 0: off", start=float(CONTROLLER_PARAMETERS["moment_cap_rad"]),
+             min=0.0),
         boolean("limit_aware", "parameter", "beyond the thesis: the limit-aware law (observer, command shaping,"
                 " altitude protection, engine limit); false: the thesis's law alone", start=True),
         boolean("observer", "parameter", "limit-aware law: model matching by the disturbance observer", start=True),

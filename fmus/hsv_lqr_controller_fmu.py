@@ -31,9 +31,8 @@ Outputs
     ``angle_error_integral_rad_sec`` [rad s]: the integrator states (part of the FMU state, saved
     and restored exactly); ``trim_velocity_m_s``, ``trim_alpha_rad``,
     ``trim_flight_path_angle_rad``, ``trim_elevator_rad``, ``trim_fuel_air_ratio``: the design
-    point (no input dependency).  The angle integrator is in rad s, which has no name suffix
-    in this project (``_rad_s`` means rad/s and would declare that unit): it is named
-    ``..._rad_sec``, which declares no FMI unit (the unit is in its description).
+    point (no input dependency).  The angle integrator is in rad s: it is named
+    ``..._rad_sec`` (``_rad_s`` means rad/s), which declares the FMI unit ``rad.s``.
 Parameters
     ``performance_output`` (Integer: 0 = ``"v_alpha"``, thesis Eq. 3.3, default; 1 =
     ``"v_gamma"``), ``design_mach`` [-], ``design_altitude_m`` [m],

@@ -103,6 +103,8 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from hsv_components import jsonio
+
 from .campaign_schema import (NOISE_SEED_PARAMETER, SENSOR_FMU, BandCriterion, CampaignSpec,
                               CompletedCriterion, MaxDurationCriterion, campaign_fmu_problems)
 from .scenario import Scenario, ScenarioError, load_scenario, si_parameter_name, unit_suffix
@@ -604,8 +606,13 @@ def _jsonable(v):
 
 
 def _json_row(row: dict) -> str:
-    # NaN/inf as JSON's NaN/Infinity (Python's json reads them back)
-    return json.dumps(row, default=_jsonable, allow_nan=True)
+    # strict JSON: a non-finite value is null (read back as NaN, _row_from_json)
+    return jsonio.dumps(row, default=_jsonable)
+
+
+def _row_from_json(row: dict) -> dict:
+    """A row of cases.jsonl as written: null (a non-finite number) back to NaN."""
+    return {k: (math.nan if v is None else v) for k, v in row.items()}
 
 
 class CampaignStore:
@@ -646,7 +653,7 @@ class CampaignStore:
             if not line.strip():
                 continue
             try:
-                r = json.loads(line)
+                r = _row_from_json(json.loads(line))
                 rows[int(r["case_id"])] = r
             except (ValueError, KeyError, TypeError):
                 bad += 1  # a line torn by a kill during its write: that case is rerun
@@ -670,7 +677,7 @@ class CampaignStore:
             d.mkdir(parents=True)
             for fname, data in files.items():
                 (d / fname).write_bytes(data)
-            (d / "case.json").write_text(json.dumps(row, indent=1, default=_jsonable))
+            (d / "case.json").write_text(jsonio.dumps(row, indent=1, default=_jsonable))
         with open(self.dir / "cases.jsonl", "a") as f:
             f.write(_json_row(row) + "\n")
             f.flush()
@@ -1113,7 +1120,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, workers: int | None =
                     "seed": plan.seed, "scheduler": scheduler, "workers": None if scheduler else n_workers,
                     "ran_now": ran_now,
                     "wall_time_s_now": wall, "cases_per_min_now": prog.rate_per_min()})
-    (store.dir / "summary.json").write_text(json.dumps(summary, indent=1, default=_jsonable))
+    (store.dir / "summary.json").write_text(jsonio.dumps(summary, indent=1, default=_jsonable))
     stopped = interrupted or (max_new_cases is not None and len(mine) < n_total)
     if stopped:
         prog.close(f"campaign interrupted: {len(mine)} of {n_total} cases finished and kept in {out_dir}/cases.jsonl; "

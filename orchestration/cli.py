@@ -28,6 +28,7 @@ import argparse
 import json
 import sys
 
+from hsv_components import jsonio
 from hsv_components.errors import HsvError
 from hsv_components.units import DEG, FT
 
@@ -87,7 +88,7 @@ def cmd_trim(args) -> int:
     _, tr = _trim_from_args(args)
     d = tr.to_dict()
     if args.json:
-        print(json.dumps(d, indent=2))
+        print(jsonio.dumps(d, indent=2))
         return 0
     print(f"Truth-model trim at M {d['mach']:.4f}, h {d['altitude_ft']:.1f} ft, gamma {d['gamma_deg']:.4f} deg"
           f" (V {d['velocity_ft_s']:.2f} ft/s, qbar {d['dynamic_pressure_Pa'] / 47.880259:.1f} psf)")
@@ -110,7 +111,7 @@ def cmd_linearize(args) -> int:
     lin = linearize(model, tr)
     if args.json:
         d = lin.to_dict()
-        print(json.dumps(d, indent=2))
+        print(jsonio.dumps(d, indent=2))
         return 0
     fmt = lambda z: f"{z.real:+.5g}{z.imag:+.5g}j" if abs(z.imag) > 1e-12 else f"{z.real:+.5g}"  # noqa: E731
     cls = lin.classify()
@@ -129,9 +130,21 @@ def cmd_linearize(args) -> int:
     return 0
 
 
+def _refuse_overwrite(args, shipped: str) -> bool:
+    """True (after a one-line message) when ``--write`` would overwrite shipped data without
+    ``--force``."""
+    if args.write and not args.force:
+        print(f"hsv-cosim {args.command}: --write overwrites the shipped {shipped}, which the models"
+              " load; add --force to do so (or compare first without --write)", file=sys.stderr)
+        return True
+    return False
+
+
 def cmd_envelope(args) -> int:
     from pathlib import Path
     from hsv_components.envelope import trim_envelope, write_envelope
+    if _refuse_overwrite(args, "table hsv_components/data/envelope.json"):
+        return 2
     emap = trim_envelope()
     written = []
     if args.write:
@@ -196,11 +209,15 @@ def print_envelope_table(emap) -> None:
 
 def cmd_calibrate(args) -> int:
     from hsv_components import calibration
+    if _refuse_overwrite(args, "calibration hsv_components/data/calibration.json"):
+        return 2
     return calibration.main((["--write"] if args.write else []) + (["--verbose"] if args.verbose else []))
 
 
 def cmd_cdm_fit(args) -> int:
     from hsv_components import cdm_fit
+    if _refuse_overwrite(args, "coefficients hsv_components/data/cdm_coefficients.json"):
+        return 2
     return cdm_fit.main(["--write"] if args.write else [])
 
 
@@ -274,7 +291,10 @@ def cmd_scenarios(args) -> int:
         try:
             copied = copy_scenarios(args.copy, force=args.force)
         except FileExistsError as exc:
-            print(f"hsv-cosim scenarios: {exc}", file=sys.stderr)
+            from pathlib import Path
+            text = (f"{args.copy} is a file; give a folder to copy the scenarios into"
+                    if Path(args.copy).is_file() else str(exc))
+            print(f"hsv-cosim scenarios: {text}", file=sys.stderr)
             return 2
         except OSError as exc:
             print(f"hsv-cosim scenarios: cannot copy into {args.copy}: {exc.strerror or exc}", file=sys.stderr)
@@ -299,7 +319,9 @@ def cmd_run(args) -> int:
     from orchestration.master import RunStopped
     from orchestration.progress import setup_step
     from orchestration.run import run_scenario, validate_scenario
+    from orchestration.scenario import load_scenario
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
+    load_scenario(args.scenario)  # the file's own mistakes first, before any set-up is announced
     with setup_step("checking the scenario and preparing the FMUs (built on a first run or after"
                     " an edit)", enabled=not args.quiet):
         sc, _ = validate_scenario(args.scenario, fmu_dir)  # every problem at once, before anything runs
@@ -356,6 +378,11 @@ def cmd_export_ssp(args) -> int:
     from pathlib import Path
     from orchestration.ssp import ssp_content, write_ssp
     out = Path(args.output) if args.output else Path("build") / "ssp" / (Path(args.scenario).stem + ".ssp")
+    if out.suffix != ".ssp" or out.is_dir():
+        what = "is a folder" if out.is_dir() else f"has the extension {out.suffix or '(none)'!r}"
+        print(f"hsv-cosim export-ssp: -o {out} {what}: give the archive's file name, ending in .ssp"
+              " (e.g. -o build/ssp/trim_hold.ssp)", file=sys.stderr)
+        return 2
     from orchestration.scenario import ScenarioError
     try:
         content = ssp_content(args.scenario, fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,
@@ -412,7 +439,7 @@ def cmd_compare(args) -> int:
                 print(f"  {run} did not complete: {rep['stop_reason'][key]}", file=sys.stderr)
         status = 3
     if args.json:
-        print(json.dumps(rep, indent=2))
+        print(jsonio.dumps(rep, indent=2))
         return status
     if rows:
         print(f"largest |{args.run_a} - {args.run_b}| per common column ({len(rows)} columns, on the first's "
@@ -469,6 +496,13 @@ def cmd_campaign(args) -> int:
 def cmd_campaign_plot(args) -> int:
     from pathlib import Path
     from orchestration.campaign_plots import plot_campaign
+    from orchestration.results import RunFolderError
+    folder = Path(args.campaign_dir)
+    if not (folder / "cases.jsonl").is_file() and not (folder / "plan.json").is_file():
+        what = ("does not exist" if not folder.exists() else "is a file" if not folder.is_dir()
+                else "has no plan.json or cases.jsonl")
+        raise RunFolderError(f"{folder} {what}: not a campaign folder (give the -o DIR of"
+                             " hsv-cosim campaign)")
     written = plot_campaign(Path(args.campaign_dir), Path(args.output) if args.output else None)
     for path in written:
         print(path)
@@ -497,14 +531,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default=None, metavar="DIR",
                    help="also write DIR/envelope.json and the figure DIR/envelope.png")
     p.add_argument("--write", action="store_true",
-                   help="rewrite the shipped table hsv_components/data/envelope.json")
+                   help="rewrite the shipped table hsv_components/data/envelope.json (with --force)")
+    p.add_argument("--force", action="store_true", help="with --write: overwrite the shipped table")
     p.set_defaults(func=cmd_envelope)
     p = sub.add_parser("calibrate", help="fit the uncertain truth-model parameters to the thesis trims")
-    p.add_argument("--write", action="store_true")
-    p.add_argument("--verbose", action="store_true")
+    p.add_argument("--write", action="store_true",
+                   help="rewrite the shipped calibration hsv_components/data/calibration.json (with --force)")
+    p.add_argument("--force", action="store_true", help="with --write: overwrite the shipped calibration")
+    p.add_argument("--verbose", action="store_true", help="print every iteration of the fit")
     p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser("cdm-fit", help="fit the control design model to the truth model")
-    p.add_argument("--write", action="store_true")
+    p.add_argument("--write", action="store_true",
+                   help="rewrite the shipped coefficients hsv_components/data/cdm_coefficients.json (with --force)")
+    p.add_argument("--force", action="store_true", help="with --write: overwrite the shipped coefficients")
     p.set_defaults(func=cmd_cdm_fit)
     p = sub.add_parser("cdm-validate", help="thesis Table 2.4: CDM vs truth model at 99 trims")
     p.add_argument("--json", action="store_true")
@@ -600,6 +639,11 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: the commands whose -o is a folder, checked before any work
+_OUTPUT_FOLDER_COMMANDS = frozenset({"run", "reference", "campaign", "report", "reference-thesis",
+                                     "envelope", "compare-laws", "build-fmus", "plot", "campaign-plot"})
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command.  Exit status: 0 done; 2 a mistake of the user (the scenario, a model
     condition, an output folder that cannot be written, a folder that is not a run folder), one
@@ -615,14 +659,20 @@ def main(argv: list[str] | None = None) -> int:
         args.scenario = str(resolved)
     from orchestration.master import MasterError
     from orchestration.results import OutputFolderError, RunFolderError
-    from orchestration.scenario import ScenarioError
+    from orchestration.scenario import ScenarioError, load_scenario
     try:
+        if isinstance(getattr(args, "scenario", None), str):
+            load_scenario(args.scenario)  # the file's own mistakes first (cheap), before any folder is made
+        if args.command in _OUTPUT_FOLDER_COMMANDS and getattr(args, "output", None):
+            from orchestration.results import prepare_output_dir
+            prepare_output_dir(args.output)  # a file there, or a folder that cannot be made: exit 2 now
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"hsv-cosim {args.command}: interrupted by the user (Ctrl-C)", file=sys.stderr)
         return 130
-    except HsvError as exc:
-        print(f"hsv-cosim {args.command}: error: {exc}", file=sys.stderr)
+    except HsvError as exc:  # a model error: in the command line's ft and deg, SI in brackets
+        from orchestration.user_units import thesis_units
+        print(f"hsv-cosim {args.command}: error: {thesis_units(str(exc))}", file=sys.stderr)
         return 2
     except ScenarioError as exc:
         for line in exc.lines():

@@ -27,19 +27,28 @@ def _pyplot():
     return plt
 
 
+#: the dashed line of each panel: the command the signal should follow ...
+_COMMAND = "command"
+#: ... except on the alpha panel, where it is the controller's internal reference alpha_r (step 1
+#: of the IMC law), which alpha need not equal: the design model's error shows as a gap
+_ALPHA_R = r"controller's internal $\alpha_r$ (not a command)"
+#: a signal whose range is below this fraction of its size is drawn as its deviation from the start
+_FLAT_RELATIVE_SPAN = 1e-6
+
+
 def _series(res):
     z = res.z
     return {
-        "Mach [-]": (res.mach, getattr(res, "mach_ref", None)),
+        "Mach [-]": (res.mach, getattr(res, "mach_ref", None), _COMMAND),
         r"$\gamma$ [deg]": (res.gamma_rad / DEG, getattr(res, "gamma_ref", None) / DEG
-                            if getattr(res, "gamma_ref", None) is not None else None),
+                            if getattr(res, "gamma_ref", None) is not None else None, _COMMAND),
         r"$\alpha$ [deg]": (z[:, _S.ALPHA] / DEG, getattr(res, "alpha_ref_rad", None) / DEG
-                            if getattr(res, "alpha_ref_rad", None) is not None else None),
-        "Q [deg/s]": (z[:, _S.PITCH_RATE] / DEG, None),
-        "h [ft]": (z[:, _S.ALTITUDE] / FT, None),
-        r"$\delta_e$ [deg]": (z[:, N_STATES] / DEG, None),
-        r"$\phi$ [-]": (z[:, N_STATES + 1], None),
-        r"$\eta_1$ [ft]": (z[:, _S.ETA1] / FT, None),
+                            if getattr(res, "alpha_ref_rad", None) is not None else None, _ALPHA_R),
+        "Q [deg/s]": (z[:, _S.PITCH_RATE] / DEG, None, None),
+        "h [ft]": (z[:, _S.ALTITUDE] / FT, None, None),
+        r"$\delta_e$ [deg]": (z[:, N_STATES] / DEG, None, None),
+        r"$\phi$ [-]": (z[:, N_STATES + 1], None, None),
+        r"$\eta_1$ [ft]": (z[:, _S.ETA1] / FT, None, None),
     }
 
 
@@ -50,12 +59,15 @@ def time_histories(res, path: Path, t_window: tuple[float, float] | None = None,
     sel = np.ones(t.size, bool) if t_window is None else (t >= t_window[0]) & (t <= t_window[1])
     series = _series(res)
     fig, axs = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
-    for ax, (label, (y, ref)) in zip(axs.flat, series.items()):
-        ax.plot(t[sel], y[sel], lw=1.2, label="response")
+    for ax, (label, (y, ref, ref_label)) in zip(axs.flat, series.items()):
+        shift = _flat_shift(y[sel], ref[sel] if ref is not None else None)
+        ax.plot(t[sel], y[sel] - shift, lw=1.2, label="response")
         if ref is not None:
-            ax.plot(t[sel], ref[sel], "--", lw=1.0, label="reference")
+            style = dict(ls=":", color="0.35") if ref_label == _ALPHA_R else dict(ls="--")
+            ax.plot(t[sel], ref[sel] - shift, lw=1.0, label=ref_label, **style)
             ax.legend(fontsize=7, loc="best")
-        ax.set_ylabel(label)
+        ax.set_ylabel(label if shift == 0.0 else f"{label}\n$-$ {shift:.10g} (start)")
+        _plain_ticks(ax)
         ax.grid(True, alpha=0.3)
     for ax in axs[-1]:
         ax.set_xlabel("time [s]")
@@ -68,15 +80,61 @@ def time_histories(res, path: Path, t_window: tuple[float, float] | None = None,
     return path
 
 
+def _flat_shift(y: np.ndarray, ref: np.ndarray | None = None) -> float:
+    """The start value to subtract from a nearly constant signal (its range below
+    :data:`_FLAT_RELATIVE_SPAN` of its size: round-off, which absolute tick labels would show as
+    ``1e-11+1.0655e1``), else 0."""
+    finite = y[np.isfinite(y)]
+    if finite.size < 2:
+        return 0.0
+    span = float(np.ptp(finite))
+    if ref is not None and np.isfinite(ref).any():
+        span = max(span, float(np.nanmax(ref) - np.nanmin(ref)))
+    size = float(np.max(np.abs(finite)))
+    return float(finite[0]) if size > 0.0 and span < _FLAT_RELATIVE_SPAN * size else 0.0
+
+
+def _plain_ticks(ax) -> None:
+    """Tick labels without an additive offset (a multiplier, e.g. x1e-14, is stated instead)."""
+    from matplotlib.ticker import ScalarFormatter
+    fmt = ScalarFormatter(useOffset=False, useMathText=True)
+    fmt.set_powerlimits((-3, 5))
+    ax.yaxis.set_major_formatter(fmt)
+
+
+def recovery_window_s(res, t0: float, window_s: float = 60.0, band_deg: float = 0.02,
+                      hold_s: float = 10.0, t_next: float | None = None) -> float:
+    """How long after a command at ``t0`` the zoom must run to show the recovery: until the
+    flight-path angle is within ``band_deg`` of its command (or, without one, of its final value
+    in the window) and stays there for ``hold_s``, plus ``hold_s``; at least ``window_s``, and
+    never past the next command ``t_next`` or the end of the run."""
+    t_end = float(res.t[-1]) if t_next is None else min(float(res.t[-1]), t_next)
+    sel = (res.t >= t0) & (res.t <= t_end)
+    if sel.sum() < 2:
+        return window_s
+    t, g = res.t[sel], res.gamma_rad[sel] / DEG
+    ref = getattr(res, "gamma_ref", None)
+    target = ref[sel] / DEG if ref is not None else np.full_like(g, g[-1])
+    outside = np.flatnonzero(np.abs(g - target) > band_deg)
+    settle = float(t[outside[-1]]) if outside.size else t0
+    return float(min(max(window_s, settle - t0 + hold_s), t_end - t0))
+
+
 def gamma_zoom(res, path: Path, t0: float, window_s: float = 20.0, title: str = "") -> Path:
-    """The flight-path angle around a command (thesis Fig. 4.8)."""
+    """The flight-path angle around a command (thesis Fig. 4.8), over ``window_s`` after it."""
     plt = _pyplot()
     sel = (res.t >= t0 - 1.0) & (res.t <= t0 + window_s)
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(res.t[sel], res.gamma_rad[sel] / DEG)
+    shift = _flat_shift(res.gamma_rad[sel] / DEG)
+    ax.plot(res.t[sel], res.gamma_rad[sel] / DEG - shift, label="response")
+    ref = getattr(res, "gamma_ref", None)
+    if ref is not None:
+        ax.plot(res.t[sel], ref[sel] / DEG - shift, "--", lw=1.0, label="command")
+        ax.legend(fontsize=7, loc="best")
+    _plain_ticks(ax)
     ax.axvline(t0, color="k", lw=0.5)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel(r"$\gamma$ [deg]")
+    ax.set_ylabel(r"$\gamma$ [deg]" if shift == 0.0 else f"$\\gamma$ [deg] $-$ {shift:.10g} (start)")
     ax.set_title(title or f"flight-path angle after the command at {t0:g} s")
     ax.grid(True, alpha=0.3)
     path = Path(path)
@@ -215,7 +273,10 @@ def plot_run(run_dir: Path, out_dir: Path | None = None) -> list[Path]:
         written.append(time_histories(res, out_dir / "first_5s.png", t_window=(t0, t0 + 5.0),
                                       title=f"{name}: first five seconds"))
     if "gamma_after_commands" in figures:
-        for tc in res.command_times_s or (t0,):
-            written.append(gamma_zoom(res, out_dir / f"gamma_after_command_{tc:g}s.png", tc, window_s=60.0,
+        commands = list(res.command_times_s or (t0,))
+        for k, tc in enumerate(commands):
+            t_next = commands[k + 1] if k + 1 < len(commands) else None
+            window = recovery_window_s(res, tc, 60.0, t_next=t_next)
+            written.append(gamma_zoom(res, out_dir / f"gamma_after_command_{tc:g}s.png", tc, window_s=window,
                                       title=f"{name}: flight-path angle after the command at {tc:g} s"))
     return written

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from hsv_components import jsonio
 from hsv_components import reference as ref
 from orchestration import plots
 
@@ -44,6 +45,7 @@ def run_thesis_reference(out_dir: Path, variant: str = "exact", check: bool = Tr
                      window_s=60.0, title="Flight-path angle when the thrust drops (thesis Fig. 4.8)")
     plots.time_histories(gains, out_dir / "table_4_3_gains.png",
                          title="Table 4.3 gains (1, 7, 1, 4) on this truth model")
-    (out_dir / "reference.json").write_text(json.dumps(record, indent=2, default=float))
-    print(json.dumps(record, indent=2, default=float))
+    text = jsonio.dumps(record, indent=2, default=float)
+    (out_dir / "reference.json").write_text(text)
+    print(text)
     return record

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hsv_components import jsonio
 from hsv_components.cdm import forces
 from hsv_components.cdm_fit import fitted_cdm_model, print_table, validate
 from hsv_components.linearize import linearize
@@ -38,7 +39,7 @@ def run_report(out_dir: Path) -> dict:
     record = {"calibration": load_calibration(), "trim_table_4_2": t42.to_dict(),
               "trim_table_4_1": t41.to_dict(), "linearization_table_3_1": lin.to_dict(),
               "cdm_validation": val}
-    (out_dir / "report.json").write_text(json.dumps(record, indent=2, default=float))
+    (out_dir / "report.json").write_text(jsonio.dumps(record, indent=2, default=float))
 
     # Fig. 4.1: poles and zeros of the linearized truth model
     fig, ax = plt.subplots(figsize=(7, 5))

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from hsv_components import jsonio
+
 #: the stop reason of the metadata a run writes when it starts (replaced when it ends)
 NO_STOP_REASON_YET = ("no stop reason recorded: the run is still going, or its process was killed (kill -9, a "
                       "power cut) before it could record one; the rows written up to then are in the CSV")
@@ -104,7 +106,7 @@ def write_atomic(path: Path, data: bytes | str) -> None:
 
 
 def write_metadata(out_dir: Path, metadata: dict[str, Any]) -> None:
-    write_atomic(Path(out_dir) / "metadata.json", json.dumps(metadata, indent=2, default=_jsonable))
+    write_atomic(Path(out_dir) / "metadata.json", jsonio.dumps(metadata, indent=2, default=_jsonable))
 
 
 class ResultWriter:

@@ -573,10 +573,9 @@ def _limits(columns: dict, sc: Scenario) -> dict:
 #: plant parameters the reference can follow (the rest of the plant is the default truth model)
 _REFERENCE_PLANT_PARAMETERS = ("init_mode", "init_mach", "init_altitude_m", "init_flight_path_angle_rad",
                                "internal_step_max_s")
-#: (the scenario's unit rule turns a ``moment_cap_deg`` key into ``moment_cap_rad``; both are taken)
 def _reference_controller_parameters() -> tuple[str, ...]:
     from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS
-    return tuple(CONTROLLER_PARAMETERS) + ("moment_cap_rad", "trim_offset")
+    return tuple(CONTROLLER_PARAMETERS) + ("trim_offset",)
 
 
 def reference_setup(sc: Scenario, source: str):
@@ -585,7 +584,7 @@ def reference_setup(sc: Scenario, source: str):
     The reference is the truth model + the Table 2.1 actuators + the IMC controller as one ODE,
     started on the trim: it follows the plant's ``init_mach``/``init_altitude_m`` (trim,
     ``init_mode = 0``, level flight), the controller's gains, ``variant``,
-    ``saturation_aware``, ``moment_cap_deg`` and ``trim_offset``, and the ``set``/``step`` events of the
+    ``saturation_aware``, ``moment_cap_rad`` (``moment_cap_deg`` in the file) and ``trim_offset``, and the ``set``/``step`` events of the
     controller's ``mach_ref`` and ``gamma_ref_rad`` (before the first one: M_r = the trim Mach,
     gamma_r = 0; the controller FMU's own start value of ``mach_ref`` is 8.89, so a scenario
     that trims elsewhere should set ``mach_ref`` at 0 s, as the project's scenarios do).
@@ -675,10 +674,7 @@ def reference_setup(sc: Scenario, source: str):
     gains = tuple(float(ctrl_p.get(f"k{j}_1_s", DEFAULT_GAINS[j - 1])) for j in (1, 2, 3, 4))
     variant = "thesis" if int(ctrl_p.get("variant", 0)) == 1 else "exact"
     from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS, build_controller
-    from hsv_components.units import DEG
     settings = {k: v for k, v in ctrl_p.items() if k in CONTROLLER_PARAMETERS}
-    if "moment_cap_rad" in ctrl_p:
-        settings["moment_cap_deg"] = float(ctrl_p["moment_cap_rad"]) / DEG
     limit_aware = bool(settings.get("limit_aware", CONTROLLER_PARAMETERS["limit_aware"]))
     if limit_aware and bool(ctrl_p.get("trim_offset", False)):
         raise ScenarioError(source, [f"components.{ctrl}.parameters.trim_offset=true applies to the thesis "

@@ -61,7 +61,7 @@ _UNIT_KEY_SUFFIXES = (("_ft_s", "_m_s", FT), ("_ft", "_m", FT), ("_deg_s2", "_ra
                       ("_deg_s", "_rad_s", DEG), ("_deg", "_rad", DEG))
 _VALUE_UNITS = {"deg": ("_rad", DEG), "deg/s": ("_rad_s", DEG), "ft": ("_m", FT), "ft/s": ("_m_s", FT)}
 #: SI unit suffixes recognized in variable names (longest first); used to match connections
-UNIT_SUFFIXES = ("_rad_s2", "_rad_s", "_rad", "_m_s2", "_m_s", "_m2_m", "_m", "_N_m_m", "_N_m", "_Pa", "_K",
+UNIT_SUFFIXES = ("_rad_sec", "_rad_s2", "_rad_s", "_rad", "_m_s2", "_m_s", "_m2_m", "_m", "_N_m_m", "_N_m", "_Pa", "_K",
                  "_kg_s_m", "_kg_m", "_kg", "_s")
 
 
@@ -477,10 +477,16 @@ def load_scenario(path: str | Path) -> tuple[Scenario, str]:
         With every problem found (TOML syntax, schema, cross-field), file and key named.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ScenarioError(str(path), ["is a folder, not a scenario file (give a .toml file, or a"
+                                        " shipped scenario's name: hsv-cosim scenarios)"])
+    if path.suffix != ".toml":
+        raise ScenarioError(str(path), [f"has the extension {path.suffix or '(none)'!r}: a scenario"
+                                        " file is a .toml file (hsv-cosim scenarios lists the shipped ones)"])
     try:
         raw = path.read_bytes()
     except OSError as exc:
-        raise ScenarioError(str(path), [f"cannot read the file: {exc}"]) from None
+        raise ScenarioError(str(path), [f"cannot read the file: {exc.strerror or exc}"]) from None
     digest = hashlib.sha256(raw).hexdigest()
     try:
         data = tomllib.loads(raw.decode("utf-8"))

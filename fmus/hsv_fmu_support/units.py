@@ -40,6 +40,7 @@ SUFFIX_UNITS: dict[str, UnitDefinition] = {
     "_rad": UnitDefinition("rad", rad=1),
     "_rad_s": UnitDefinition("rad/s", rad=1, s=-1),
     "_rad_s2": UnitDefinition("rad/s2", rad=1, s=-2),
+    "_rad_sec": UnitDefinition("rad.s", rad=1, s=1),  # an angle integrated over time (LQR)
     "_s": UnitDefinition("s", s=1),
     "_1_s": UnitDefinition("1/s", s=-1),
     "_1_s2": UnitDefinition("1/s2", s=-2),

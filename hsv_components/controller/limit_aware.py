@@ -375,7 +375,7 @@ def _controller_defaults() -> dict[str, Any]:
     g, lb = DEFAULT_GOVERNOR, DEFAULT_OBSERVER_BANDWIDTHS_1_S
     return {
         "k1_1_s": DEFAULT_GAINS[0], "k2_1_s": DEFAULT_GAINS[1], "k3_1_s": DEFAULT_GAINS[2],
-        "k4_1_s": DEFAULT_GAINS[3], "variant": 0, "saturation_aware": True, "moment_cap_deg": 1.0,
+        "k4_1_s": DEFAULT_GAINS[3], "variant": 0, "saturation_aware": True, "moment_cap_rad": 1.0 * DEG,
         "limit_aware": True, "observer": True, "observer_init": 0,
         "observer_bandwidth_mach_1_s": lb[0], "observer_bandwidth_gamma_1_s": lb[1],
         "observer_bandwidth_q_1_s": lb[2], "command_shaping": True,
@@ -421,7 +421,7 @@ def build_controller(settings: dict[str, Any] | None = None) -> "ImcController |
     if init not in (0, 1):
         raise ValueError(f"controller parameter observer_init={s['observer_init']!r} is not allowed: 0 "
                          "(steady) or 1 (zero)")
-    cap = float(s["moment_cap_deg"])
+    cap = float(s["moment_cap_rad"]) / DEG  # the law takes its margin in degrees
     limit_aware = bool(s["limit_aware"])
     from .imc import ALPHA_REF_LIMITS_RAD
     law = ImcController(gains=(s["k1_1_s"], s["k2_1_s"], s["k3_1_s"], s["k4_1_s"]),

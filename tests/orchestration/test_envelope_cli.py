@@ -125,3 +125,15 @@ def test_cdm_validate_states_the_sampled_range(capsys):
     text = capsys.readouterr().out
     assert "trims sampled at 85,000-112,500 ft, not up to 135,000 ft" in text
     assert "(above: thermal choking)" in text
+
+
+@pytest.mark.parametrize("command, shipped", [("envelope", "envelope.json"), ("calibrate", "calibration.json"),
+                                              ("cdm-fit", "cdm_coefficients.json")])
+def test_write_refuses_to_overwrite_shipped_data_without_force(command, shipped, capsys):
+    from pathlib import Path
+    data = Path(__file__).resolve().parents[2] / "hsv_components" / "data" / shipped
+    before = data.read_bytes()
+    assert cli.main([command, "--write"]) == 2
+    err = capsys.readouterr().err
+    assert "--write overwrites the shipped" in err and shipped in err and "--force" in err
+    assert data.read_bytes() == before
