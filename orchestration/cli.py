@@ -316,17 +316,11 @@ def cmd_build_fmus(args) -> int:
 
 def cmd_run(args) -> int:
     from pathlib import Path
+    from orchestration import api
     from orchestration.master import RunStopped
-    from orchestration.progress import setup_step
-    from orchestration.run import run_scenario, validate_scenario
-    from orchestration.scenario import load_scenario
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
-    load_scenario(args.scenario)  # the file's own mistakes first, before any set-up is announced
-    with setup_step("checking the scenario and preparing the FMUs (built on a first run or after"
-                    " an edit)", enabled=not args.quiet):
-        sc, _ = validate_scenario(args.scenario, fmu_dir)  # every problem at once, before anything runs
     try:
-        res = run_scenario(args.scenario, Path(args.output), fmu_dir=fmu_dir, progress=not args.quiet)
+        run = api.run_scenario(args.scenario, Path(args.output), fmu_dir=fmu_dir, progress=not args.quiet)
     except RunStopped as exc:  # initialization failed (recorded in the metadata)
         print(f"STOPPED: {exc.reason}")
         print(f"  nothing was run; the reason is in {Path(args.output) / 'metadata.json'}")
@@ -337,10 +331,12 @@ def cmd_run(args) -> int:
         print(f"hsv-cosim run: internal error: {type(exc).__name__}: {exc} (the traceback is in "
               f"{Path(args.output) / 'metadata.json'}; the rows computed are kept)", file=sys.stderr)
         return 1
-    st = res.statistics
+    res = run.record
+    from orchestration.scenario import load_scenario
+    sc, _ = load_scenario(args.scenario)
+    st = res.statistics.raw
     print(f"{'completed' if res.completed else 'INTERRUPTED' if res.interrupted else 'STOPPED'}: {res.stop_reason}")
-    simulated = res.metadata.get("end_time_s", 0.0) - res.metadata.get("start_time_s", 0.0)
-    factor = f", {simulated / st['wall_time_s']:.1f}x real time" if st["wall_time_s"] > 0 else ""
+    factor = f", {res.real_time_factor:.1f}x real time" if st["wall_time_s"] > 0 else ""
     h_range = (f"h in [{st['smallest_step_s']:.3g}, {st['largest_step_s']:.3g}] s"
                if st["smallest_step_s"] is not None else "no step accepted")
     print(f"  {st['accepted_steps']} accepted, {st['rejected_steps']} rejected steps; {h_range};"
