@@ -145,7 +145,8 @@ def source_hash(spec: FmuSpec) -> str:
         h.update(name.encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
     h.update(b"requirements\0" + requirements_text().encode())
     h.update(b"pythonfmu\0" + _pythonfmu_version().encode())
-    h.update(b"python\0" + sys.version.encode())  # the FMI library is compiled for it
+    # not the Python version: the FMI library uses CPython's stable ABI, and an FMU built under
+    # one supported Python runs under another (docs/fmus.md, "Python versions")
     return h.hexdigest()
 
 

@@ -2,16 +2,19 @@
 
 Scalar functions on plain floats (they are called from the model derivative, the hot path).
 
-* :func:`turn_flow` -- the shock-expansion rule (``hsv_model_facts.md`` Section 2b.3): a
+* :func:`turn_flow` -- the shock-expansion rule (standard shock-expansion theory, applied as in
+  the HyperSIM student code, GitHub F35-Vin-Desh/HyperSIM): a
   surface inclined *into* the flow by a positive angle compresses it through a weak
   oblique shock, one inclined away expands it through a Prandtl--Meyer fan.  The two
   branches are explicit and each is tested.
 * :func:`plume_pressure_integrals` -- the lower aftbody under the expanding exhaust,
-  p(s) = p_e / (1 + (s/L)(p_e/p_inf - 1)) (Chavez--Schmidt / Bolender--Doman plume law,
-  ``hsv_model_facts.md`` Section 2b.8), integrated in closed form.
+  p(s) = p_e / (1 + (s/L)(p_e/p_inf - 1)) (the plume law of the HyperSIM student code, GitHub
+  F35-Vin-Desh/HyperSIM; its Chavez--Schmidt 1994 / Bolender--Doman lineage is recalled, not
+  verified), integrated in closed form.
 * :func:`skin_friction_stress` -- Eckert's reference-temperature method with the turbulent
   flat-plate average c_f = 0.074 Re*^-0.2 (Prandtl; White, *Viscous Fluid Flow*, Eq. 6-84),
-  the viscous extension of Oppenheimer et al. (S6).
+  the viscous extension of Oppenheimer et al. (as described by Frendreis & Cesnik, "3-D
+  Simulation of Flexible Hypersonic Vehicles").
 """
 from __future__ import annotations
 

@@ -8,9 +8,9 @@ at a *geometric* altitude.
   ideal-gas density, a = sqrt(gamma R T) (Eq. 50).
 * :func:`parker_exponential` -- density rho0 exp(-(h - h0)/hs) with rho0 = 6.7429e-5 slug/ft^3,
   h0 = 85,000 ft, hs = 21,358.8 ft (Parker, Serrani, Yurkovich, Bolender, Doman 2007, as
-  transcribed in hsv_model_facts.md Section 3).  That model gives density only; temperature
-  and speed of sound are taken from US1976 and pressure from the ideal-gas law p = rho R T,
-  so that the shock relations see a consistent free stream.
+  transcribed in public MATLAB codes, e.g. GitHub adam-yarrow/ECEN5738-Project).  That model
+  gives density only; temperature and speed of sound are taken from US1976 and pressure from
+  the ideal-gas law p = rho R T, so that the shock relations see a consistent free stream.
 
 A functional interface is used on purpose: the truth-model derivative calls
 :func:`us1976_state` once per evaluation and a tuple is cheaper than a record.
@@ -109,7 +109,7 @@ def us1976(altitude_m: float) -> AtmosphereState:
     return AtmosphereState(*us1976_state(altitude_m))
 
 
-#: Parker et al. (2007) exponential density fit constants (hsv_model_facts.md Section 3).
+#: Parker et al. (2007) exponential density fit constants (as in three public MATLAB transcriptions).
 PARKER_RHO0_KG_M3 = 6.7429e-5 * SLUG_PER_FT3
 PARKER_H0_M = 85_000.0 * FT
 PARKER_HS_M = 21_358.8 * FT

@@ -51,7 +51,7 @@ class TrimTarget:
 TABLE_4_1_WEIGHT = 0.25
 #: The thrust-moment coupling: at the Table 4.2 trim the effective moment arm of a throttle
 #: change, (dM_y/dphi)/(dT/dphi), is fitted to the Parker et al. CDM's z_T = 8.36 ft
-#: (hsv_model_facts.md Section 4), with a tolerance of 2 ft.  It makes more throttle pitch the
+#: (J. Guid. Control Dyn. 30(3), 2007), with a tolerance of 4 ft.  It makes more throttle pitch the
 #: nose up, as the thesis describes (Section 4.4); without it the plume lift on the aftbody
 #: can reverse the sign.
 THRUST_ARM_TARGET_M = 8.36 * FT

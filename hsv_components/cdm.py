@@ -21,7 +21,8 @@ Contents
   :func:`compact_coefficients` (Eq. 2.30--2.40), :func:`compact_derivatives`
   (sign-corrected Eq. 2.41--2.45 / 4.8--4.9).
 * :func:`parker_2007_coefficients`, :func:`parker_2007_vehicle`, :func:`parker_2007_model` --
-  the published rigid Parker et al. (2007) set (hsv_model_facts.md Section 4).
+  the published rigid Parker et al. (2007, J. Guid. Control Dyn. 30(3)) set, as transcribed in
+  public MATLAB codes.
 * :func:`trim_cdm` -> :class:`CdmTrim`; :func:`fit_cdm` (linear least squares on samples).
 
 The functions on the hot path (:func:`coefficient_groups`, :func:`forces`,
@@ -126,8 +127,8 @@ class CdmCoefficients:
 
     The generalized modal forces ``N_i`` [m/s^2 for eta in m] of Eq. 2.6 are not printed
     in the thesis.  The form above follows Fiorentini (2009) *as recalled*
-    (hsv_model_facts.md Section 2a: "I recall the generalized forces N_i are curve fits in
-    alpha, delta_e and the eta's ... UNVERIFIED"); it is an assumption of this project,
+    (curve fits in alpha, delta_e and the eta's; a recollection found in no public source,
+    UNVERIFIED); it is an assumption of this project,
     not a verified transcription.  Units: ``n_alpha2``, ``n_alpha``, ``n_de``, ``n_0`` in
     (m/s^2)/Pa per unit of their regressor, ``n_eta`` in (m/s^2)/(Pa m).
 
@@ -699,9 +700,9 @@ def compact_coefficients(model: CdmModel, mach: float, altitude_m: float, alpha:
     lift raises the flight-path angle and lowers ``alpha_dot`` (Eq. 2.2 has ``-L``), and
     ``t0 sin a`` and ``l0`` are both parts of the same normal force ``T sin a + L``; with
     ``t0 sin a - l0`` the compact form disagrees with Eq. 2.2
-    (imc_check_on_published_model.md Section 2).  The thesis calls c4 and c7 constant and
-    c5 a function of alpha only; here v_s = v_s(h), so c4 varies with altitude, c7 with
-    ``r = R_E + h``, and c5, c6 (proportional to qbar/M) also with Mach and altitude.
+    (a sign slip of the printed Eq. 2.35, re-derived here from Eq. 2.2).  The thesis calls c4 and
+    c7 constant and c5 a function of alpha only; here v_s = v_s(h), so c4 varies with altitude,
+    c7 with ``r = R_E + h``, and c5, c6 (proportional to qbar/M) also with Mach and altitude.
     """
     veh = model.vehicle
     if not mach > 0.0:
@@ -762,7 +763,7 @@ def compact_derivatives(model: CdmModel, mach: float, gamma: float, alpha: float
 
     Notes
     -----
-    Corrections against the thesis (imc_check_on_published_model.md Section 2):
+    Corrections against the thesis (sign slips, each re-derived from the equations of motion, Eq. 2.2):
 
     * Eq. 2.41 / 4.3 / 4.8 print ``+c2 de + c3 de^2``; these are drag terms with c2, c3
       defined as positive drag coefficients (2.32--2.33), so they enter with ``-``.
@@ -785,16 +786,19 @@ def compact_derivatives(model: CdmModel, mach: float, gamma: float, alpha: float
 
 # ----------------------------------------------------------------------------------------
 # Parker et al. (2007) rigid set
+# Parker, Serrani, Yurkovich, Bolender, Doman, J. Guid. Control Dyn. 30(3), 2007, as transcribed in
+# public MATLAB codes: S1 = GitHub adam-yarrow/ECEN5738-Project, S2 = GitHub
+# unm-hscl/vigsiv-CSS-L-STOC-ECF (with a published linearization), S3 = a third copy, HFVParams.m.
 # ----------------------------------------------------------------------------------------
 #: Dynamic pressure at which the Parker thrust polynomial is given [Pa]: 2000 psf
-#: (hsv_model_facts.md Section 4, "Nominal operating point ... qbar = 2000 psf").
+#: (the nominal operating point of the Parker table, h = 85,000 ft and V = 7702.08 ft/s, as in S2).
 PARKER_THRUST_QBAR_PA: float = 2000.0 * PSF
-#: Reference area of the Parker CDM [m^2/m]: 17 ft^2/ft (hsv_model_facts.md Sections 1a, 4).
+#: Reference area of the Parker CDM [m^2/m]: 17 ft^2/ft (S1--S3).
 PARKER_REFERENCE_AREA_M2_M: float = 17.0 * FT2_PER_FT
 
 
 def parker_2007_coefficients() -> CdmCoefficients:
-    """The rigid CDM coefficients of Parker et al. (2007), SI, from hsv_model_facts.md Section 4.
+    """The rigid CDM coefficients of Parker et al. (2007), SI, as transcribed in S1--S3.
 
     Aerodynamic coefficients (dimensionless, per rad^k) as tabulated there, with
     ``C_M^0 = +0.18979`` (S1, S2; S3's minus sign is the outlier, see its table) and
@@ -812,45 +816,46 @@ def parker_2007_coefficients() -> CdmCoefficients:
     give the same forces, trim and short-period/zero values, but not the same phugoid: with
     ``T = qbar S C_T`` the thrust-speed derivative cancels the drag damping (phugoid
     -1.8e-5 +- 0.0393j rad/s), with constant thrust it is -8.2e-4 +- 0.0423j, the value of
-    hsv_model_facts.md Section 5 (see tests/hsv_components/test_cdm.py).
-    ``z_T = 8.36 ft`` (Sections 1a, 4).  All eta and modal-force coefficients are 0 (rigid).
+    a recomputation of the rigid Parker trim (see tests/hsv_components/test_cdm.py).
+    ``z_T = 8.36 ft`` (S1--S3).  All eta and modal-force coefficients are 0 (rigid).
     """
-    betas_lbf_ft = (-3.7693e5, -3.7225e4, 2.6814e4, -1.7277e4,  # b1..b4, Section 4 table
+    betas_lbf_ft = (-3.7693e5, -3.7225e4, 2.6814e4, -1.7277e4,  # b1..b4, Parker table
                     3.5542e4, -2.4216e3, 6.3785e3, -1.0090e2)  # b5..b8
     norm = PARKER_THRUST_QBAR_PA * PARKER_REFERENCE_AREA_M2_M  # N/m
     b = [bk * LBF_PER_FT / norm for bk in betas_lbf_ft]
     return CdmCoefficients(
-        cl_alpha=4.6773,       # Section 4: C_L^alpha [1/rad]
-        cl_de=0.76224,         # Section 4: C_L^de [1/rad]
-        cl_0=-0.018714,        # Section 4: C_L^0
-        cd_alpha2=5.8224,      # Section 4: C_D^alpha^2 [1/rad^2]
-        cd_alpha=-0.045315,    # Section 4: C_D^alpha [1/rad]
-        cd_de2=0.81993,        # Section 4: C_D^de^2 [1/rad^2]
-        cd_de=2.7699e-4,       # Section 4: C_D^de [1/rad]
-        cd_0=0.010131,         # Section 4: C_D^0
-        cm_alpha2=6.2926,      # Section 4: C_M^alpha^2 [1/rad^2]
-        cm_alpha=2.1335,       # Section 4: C_M^alpha [1/rad]
-        cm_de=-1.2897,         # Section 4: c_e [1/rad]
-        cm_0=0.18979,          # Section 4: C_M^0 (+ sign, S1 and S2)
+        cl_alpha=4.6773,       # Parker:    C_L^alpha [1/rad]
+        cl_de=0.76224,         # Parker:    C_L^de [1/rad]
+        cl_0=-0.018714,        # Parker:    C_L^0
+        cd_alpha2=5.8224,      # Parker:    C_D^alpha^2 [1/rad^2]
+        cd_alpha=-0.045315,    # Parker:    C_D^alpha [1/rad]
+        cd_de2=0.81993,        # Parker:    C_D^de^2 [1/rad^2]
+        cd_de=2.7699e-4,       # Parker:    C_D^de [1/rad]
+        cd_0=0.010131,         # Parker:    C_D^0
+        cm_alpha2=6.2926,      # Parker:    C_M^alpha^2 [1/rad^2]
+        cm_alpha=2.1335,       # Parker:    C_M^alpha [1/rad]
+        cm_de=-1.2897,         # Parker:    c_e [1/rad]
+        cm_0=0.18979,          # Parker:    C_M^0 (+ sign, S1 and S2)
         ct_alpha3_phi=b[0], ct_alpha3=b[1], ct_alpha2_phi=b[2], ct_alpha2=b[3],
         ct_alpha_phi=b[4], ct_alpha=b[5], ct_phi=b[6], ct_0=b[7],
-        z_t_m=8.36 * FT,       # Sections 1a/4: z_T = 8.36 ft
+        z_t_m=8.36 * FT,       # Parker: z_T = 8.36 ft
         source=("Parker, Serrani, Yurkovich, Bolender, Doman 2007 rigid CDM as transcribed in "
-                "hsv_model_facts.md Section 4 (C_M^0 = +0.18979); thrust betas divided by "
+                "public MATLAB codes (GitHub adam-yarrow/ECEN5738-Project, "
+                "unm-hscl/vigsiv-CSS-L-STOC-ECF; C_M^0 = +0.18979); thrust betas divided by "
                 "qbar = 2000 psf and S = 17 ft^2/ft"),
     )
 
 
 def parker_2007_vehicle(**overrides: Any) -> CdmVehicle:
-    """The Parker et al. (2007) CDM vehicle in SI (hsv_model_facts.md Sections 1a, 3, 4).
+    """The Parker et al. (2007) CDM vehicle in SI (the values of the transcriptions S1--S3).
 
-    Defaults: ``m = 300 slug/ft`` (Section 1a), ``I_yy = 5e5 slug ft^2/ft`` (Section 1a),
-    ``S = 17 ft^2/ft`` and ``cbar = 17 ft`` (Sections 1a, 4), ``g = 32.174 ft/s^2``
-    (Section 3 lists 32.17, 32.17405 and 32.2; see the tests for the sensitivity), flat
-    Earth (``earth_radius_m=None``, Section 2a), the exponential density
-    ``"parker_exponential"`` (Section 3), rigid (``flexible=False``).  The mode data are
+    Defaults: ``m = 300 slug/ft`` (S1--S3), ``I_yy = 5e5 slug ft^2/ft`` (S1; S2's published
+    matrices need it), ``S = 17 ft^2/ft`` and ``cbar = 17 ft`` (S1--S3), ``g = 32.174 ft/s^2``
+    (S1--S3 use 32.17, 32.17405 and 32.2; see the tests for the sensitivity), flat
+    Earth (``earth_radius_m=None``, as in S1--S3), the exponential density
+    ``"parker_exponential"`` (S1--S3), rigid (``flexible=False``).  The mode data are
     only placeholders for a rigid vehicle: ``omega = 21.17, 53.92, 109.1 rad/s`` and
-    ``zeta = 0.02`` are the UNVERIFIED recollections of Section 1b.
+    ``zeta = 0.02`` are UNVERIFIED recollections of the Parker/Fiorentini values.
 
     Parameters
     ----------

@@ -16,7 +16,7 @@
   (:mod:`hsv_components.envelope`, ``docs/truth_model.md``, "The trimmable envelope").
 
 Reference geometry: S = 17 ft^2/ft and cbar = 17 ft, the reference values of the Parker et al.
-CDM (``hsv_model_facts.md`` Section 4); they only scale the coefficients.
+CDM (J. Guid. Control Dyn. 30(3), 2007); they only scale the coefficients.
 """
 from __future__ import annotations
 

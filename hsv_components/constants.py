@@ -21,7 +21,7 @@ R_AIR_J_KG_K: float = 8314.32 / 28.9644
 CP_AIR_J_KG_K: float = GAMMA_AIR * R_AIR_J_KG_K / (GAMMA_AIR - 1.0)
 
 #: Earth radius used in the V/r term of Eq. 2.2 [m]: the mean radius 6371 km (IUGG),
-#: the value of ``imc_check_on_published_model.md`` (20,902,231 ft).
+#: i.e. 20,902,231 ft.
 EARTH_RADIUS_M: float = 6_371_000.0
 
 #: Earth radius of US Standard Atmosphere 1976 for geopotential altitude [m] (r0 = 6356.766 km).
@@ -32,8 +32,9 @@ SUTHERLAND_BETA: float = 1.458e-6
 SUTHERLAND_S_K: float = 110.4
 
 #: Hydrogen--air: stoichiometric fuel-to-air mass ratio (2 H2 + O2 with 23.2 % O2 by mass:
-#: 4.032/(32.0/0.2314) = 0.0292; hsv_model_facts.md S4 gives 0.0291).
+#: 4.032/(32.0/0.2314) = 0.0292; the HyperSIM student code, GitHub F35-Vin-Desh/HyperSIM, gives 0.0291).
 H2_STOICHIOMETRIC_FUEL_AIR_RATIO: float = 0.0291
 
-#: Lower heating value of hydrogen [J/kg] (120 MJ/kg; hsv_model_facts.md S4).
+#: Lower heating value of hydrogen [J/kg] (120 MJ/kg, as in the HyperSIM student code,
+#: GitHub F35-Vin-Desh/HyperSIM).
 H2_LOWER_HEATING_VALUE_J_KG: float = 120.0e6

@@ -70,8 +70,9 @@ every dependence (the moment cap makes alpha_r depend on alpha too).
 
 The bounding constants (:func:`bounding_constants`)
 ---------------------------------------------------
-Each inequality ``f_k(x) < b_k e_k(x)`` of the thesis (with the sign corrections of
-imc_check_on_published_model.md Section 2 applied to the term) is evaluated over a seeded dense
+Each inequality ``f_k(x) < b_k e_k(x)`` of the thesis (with the thesis's sign slips corrected,
+each re-derived from the equations of motion, Eq. 2.2, as in
+:func:`hsv_components.cdm.compact_derivatives`, applied to the term) is evaluated over a seeded dense
 sample of D: uniform points plus points constructed on the zero sets ``M = M_r``, ``gamma = 0``,
 ``alpha = alpha_r`` and very close to ``alpha = alpha_r`` (where the ratio f/e tends to the
 derivative).  Reported per constant:

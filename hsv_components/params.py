@@ -1,7 +1,8 @@
 """The vehicle parameter record of the truth model, with the provenance of every value.
 
-The exact Bolender--Doman geometry is not public (``hsv_model_facts.md`` Section 0,
-1b).  Every field of :class:`VehicleParameters` therefore says where its value
+The exact Bolender--Doman geometry is not public (no parameter table of Bolender & Doman,
+AIAA 2005-6255, 2005, or of the later theses could be read; the lengths and angles used are
+recollections).  Every field of :class:`VehicleParameters` therefore says where its value
 comes from in :data:`PROVENANCE`: a source, a recollection flagged as unverified,
 an assumption with its reason, or ``calibrated`` (then :data:`CALIBRATION_RANGES`
 gives the physically plausible range it was allowed to move in and
@@ -11,6 +12,12 @@ gives the physically plausible range it was allowed to move in and
 Values are SI; the literature's ft/slug/deg values are converted here, once.
 The geometry frame is: x aft from the nose, z up, origin at the nose of the
 undeformed vehicle, lengths per unit width (2-D model).
+
+Source tags in :data:`PROVENANCE`: S1 = a public MATLAB transcription of the Parker et al. (2007)
+CDM (GitHub adam-yarrow/ECEN5738-Project); S4 = the HyperSIM student code with Bolender--Doman-style
+components (GitHub F35-Vin-Desh/HyperSIM); S6 = Frendreis & Cesnik, "3-D Simulation of Flexible
+Hypersonic Vehicles"; S8 = Fidan, Kuipers, Ioannou, Mirmirani, "Longitudinal Motion Control of
+Air-Breathing Hypersonic Vehicles Based on Time-Varying Models" (AIAA).
 """
 from __future__ import annotations
 
@@ -198,7 +205,8 @@ DISPERSION_MULTIPLIERS: tuple[str, ...] = (
     "lift_multiplier", "drag_multiplier", "pitch_moment_multiplier", "thrust_multiplier",
     "combustion_efficiency_multiplier", "mass_multiplier", "pitch_inertia_multiplier")
 
-_UNVERIFIED = "recalled Bolender-Doman value, UNVERIFIED (hsv_model_facts.md Section 1b)"
+_UNVERIFIED = ("recalled Bolender-Doman value (Bolender & Doman, AIAA 2005-6255, 2005; J. Spacecr. "
+               "Rockets 44(2), 2007), UNVERIFIED: found in no public source checked")
 _DISPERSION = "dispersion handle, nominal 1 (issue 6 robustness campaigns; docs/truth_model.md)"
 
 #: Where each value of :class:`VehicleParameters` comes from.
@@ -210,25 +218,30 @@ PROVENANCE: dict[str, str] = {
     "upper_forebody_angle_rad": f"3 deg: {_UNVERIFIED}",
     "lower_forebody_angle_rad": f"6.2 deg: {_UNVERIFIED}",
     "inlet_height_m": "3.5 ft: assumption (cowl lip below the forebody corner; not found in any "
-                      "source; the value of tm_trim_check_rigid.md)",
+                      "source; the guess of an earlier rigid first-principles trim check)",
     "cowl_lip_range_m": "20-62 ft: assumption, the travel of the translating cowl; a lip outside it "
                         "means the bow-shock-on-lip design (thesis Section 2.1) cannot hold",
     "diffuser_area_ratio": "1.0: assumption (A2/A1 is a model parameter, S8; the value is not public)",
     "nozzle_area_ratio": "calibrated (internal nozzle Ae/A3; not public)",
     "combustion_efficiency": "calibrated (not public; S4 uses 0.85)",
-    "stoichiometric_fuel_air_ratio": "0.0291, H2-air (hsv_model_facts.md Section 1b, S4)",
+    "stoichiometric_fuel_air_ratio": "0.0291, H2-air (about 0.029 by mass, a general combustion "
+                                     "value; 0.0291 as computed in the HyperSIM code, S4)",
     "fuel_heating_value_J_kg": "120 MJ/kg, H2 lower heating value (S4)",
     "inlet_turning_shock": "assumption: a second oblique shock at the forebody corner turns the "
-                           "inlet flow parallel to the engine axis (tm_trim_check_rigid.md)",
+                           "inlet flow parallel to the engine axis (as in an earlier rigid "
+                           "first-principles trim check, where it moved the trim alpha by 0.1 deg "
+                           "or less)",
     "elevator_chord_m": "calibrated (elevator geometry is not public)",
     "elevator_x_m": "calibrated (nominal 90 ft: the elevator pivot over the lower aftbody near the "
                     "tail; thesis Fig. 2.1 shows it aft of the engine)",
-    "elevator_z_m": "-1 ft: assumption (tm_trim_check_rigid.md)",
+    "elevator_z_m": "-1 ft: assumption (the elevator hinge height of an earlier rigid "
+                    "first-principles trim check)",
     "mass_kg_m": "calibrated between 147.9 slug/ft (recalled for the later, Fiorentini versions, "
-                 "UNVERIFIED, hsv_model_facts.md 1b) and 300 slug/ft (Parker et al. 2007, facts 1a)",
+                 "UNVERIFIED, Fiorentini 2009) and 300 slug/ft (Parker et al., J. Guid. Control "
+                 "Dyn. 30(3), 2007, as in three public transcriptions)",
     "pitch_radius_of_gyration_m": "24.215 ft = sqrt(86,723 / 147.9): the radius of gyration of the "
                                   "recalled Fiorentini pair I_yy = 86,723 slug ft^2/ft, m = 147.9 slug/ft, "
-                                  "UNVERIFIED (imc_check_on_published_model.md 6.2); I_yy = m k^2 so the "
+                                  "UNVERIFIED (recalled for Fiorentini 2009); I_yy = m k^2 so the "
                                   "inertia follows the mass (a uniform 100-ft rod has k = 28.9 ft)",
     "cg_x_m": "calibrated (c.g. station; not public)",
     "cg_z_m": "calibrated (c.g. height above the nose reference line; not public)",
@@ -237,16 +250,18 @@ PROVENANCE: dict[str, str] = {
                             "the inviscid 2005 model",
     "wall_temperature_K": "1000 K: assumption (radiation-cooled wall) for Eckert's reference temperature",
     "mode_frequencies_rad_s": "21.17, 53.92, 109.1 rad/s: recalled Parker/Fiorentini values, "
-                              "UNVERIFIED (hsv_model_facts.md Section 1b); they are inputs, not derived "
+                              "UNVERIFIED (found in no public source checked); they are inputs, not derived "
                               "from a beam stiffness",
-    "mode_damping_ratios": "0.02: recalled value, UNVERIFIED (hsv_model_facts.md Section 1b)",
+    "mode_damping_ratios": "0.02: recalled Parker/Fiorentini value, UNVERIFIED (found in no public "
+                           "source checked)",
     "mode_aft_to_fore_amplitude": "1: assumption, each mode bends both cantilevers with equal tip "
                                   "deflection in the same direction",
     "flexible": "the truth model is flexible (thesis Section 2.1); False freezes eta at 0",
     "atmosphere": "US Standard Atmosphere 1976 (issue 2); 'parker_exponential' selectable",
     "gravity_m_s2": "standard gravity, constant (thesis Eq. 2.1-2.2 use a constant g)",
     "earth_radius_m": "6371 km mean Earth radius, r = R_E + h in Eq. 2.2",
-    "earth_curvature": "the V/r term of thesis Eq. 2.2 is kept (imc_check_on_published_model.md 10)",
+    "earth_curvature": "the V/r term of thesis Eq. 2.2 is kept (on the rigid Parker CDM it moves "
+                       "the Table 4.1 trim alpha from 0.35 to 0.13 deg)",
     "mach_range": "thesis Table 2.2",
     "altitude_range_m": "thesis Table 2.2",
     "alpha_range_rad": "thesis Table 2.2",

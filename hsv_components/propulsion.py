@@ -7,14 +7,17 @@ forebody), 1 = behind the inlet turning shock (flow parallel to the engine axis)
 exit (isentropic, Ae/A3 = ``nozzle_area_ratio``).
 
 Heat addition raises the total temperature by
-dTt = eta_c f_st phi H_f / (c_p (1 + f_st phi)) (``hsv_model_facts.md`` Section 2b.7);
+dTt = eta_c f_st phi H_f / (c_p (1 + f_st phi)) (the standard heat-addition form; the
+Rayleigh combustor block as in the HyperSIM student code, GitHub F35-Vin-Desh/HyperSIM);
 more heat than the flow can take chokes it thermally, which is a regime exit
 (:class:`~hsv_components.errors.ThermalChokingError`), not something the model hides.
 Calorically perfect air (gamma = 1.4) throughout, as the Bolender--Doman 2005 model.
 
 The engine force is a momentum balance of the internal flow between the inlet plane
 b and the exit e (the forebody ramp ahead of b is integrated as an external panel,
-so the forebody pressure drag is not counted twice; ``tm_trim_check_rigid.md``).
+so the forebody pressure drag is not counted twice, as the usual form
+T = mdot ((1 + f) V_e - V) + (p_e - p_inf) A_e would; an earlier rigid first-principles trim
+check found this and used the same balance).
 """
 from __future__ import annotations
 

@@ -1,7 +1,8 @@
 """The truth model (TM): first-principles flexible longitudinal model of the Bolender--Doman class.
 
-Thesis Section 2.1 and Eq. 2.1--2.6; the structure of each block follows
-``hsv_model_facts.md`` Section 2b (form only: the real Bolender--Doman geometry is
+Thesis Section 2.1 and Eq. 2.1--2.6; each block is standard gas dynamics, laid out as the
+components of Bolender & Doman (AIAA 2005-6255, 2005) and of the public HyperSIM student code,
+GitHub F35-Vin-Desh/HyperSIM (form only: the real Bolender--Doman geometry is
 not public, see :mod:`hsv_components.params`).
 
 Geometry (frame: x aft from the nose, z up, origin at the undeformed nose; per unit width)::

@@ -3,8 +3,8 @@
 The law (:func:`zero_dynamics_law`)
 -----------------------------------
 Inputs that hold Mach number and flight-path angle, ``M_dot = 0`` and ``gamma_dot = 0``, from
-the *sign-corrected* compact CDM (:func:`hsv_components.cdm.compact_derivatives`,
-``imc_check_on_published_model.md`` Section 2)::
+the *sign-corrected* compact CDM (:func:`hsv_components.cdm.compact_derivatives`: sign slips of
+thesis Eq. 2.35, 2.41/4.8 and 4.9, re-derived from Eq. 2.2)::
 
     (i)  M_dot     = c0 + c1 phi cos a - c2 de - c3 de^2 - c4 sin g                 = 0
     (ii) gamma_dot = c5 + (c1/M) phi sin a + c6 de - (c4/M) cos g + c7 M cos g       = 0

@@ -366,7 +366,7 @@ def cmd_validate(args) -> int:
         prepare(args.scenario, fmu_dir=fmu_dir)
     what = "schema only" if args.schema_only else "against the FMUs' model descriptions"
     print(f"{args.scenario}: valid ({what}; {len(sc.components)} components, {len(sc.connections)} connections, "
-          f"{len(sc.events)} events; sha256 {digest[:16]})")
+          f"{len(sc.events)} event{'' if len(sc.events) == 1 else 's'}; sha256 {digest[:16]})")
     return 0
 
 
@@ -542,7 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="with --write: overwrite the shipped coefficients")
     p.set_defaults(func=cmd_cdm_fit)
     p = sub.add_parser("cdm-validate", help="thesis Table 2.4: CDM vs truth model at 99 trims")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print strict JSON instead of the table")
     p.set_defaults(func=cmd_cdm_validate)
     p = sub.add_parser("model-mismatch", help="the design model's M_dot, gamma_dot, Q_dot against the truth model"
                        " along the thesis scenario, and what is left after the observer's estimate")
@@ -556,9 +556,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_compare_laws)
     p = sub.add_parser("run", help="co-simulate a scenario file with the FMUs (results, metadata)")
     p.add_argument("scenario")
-    p.add_argument("-o", "--output", default="results/run")
+    p.add_argument("-o", "--output", default="results/run", metavar="DIR",
+                   help="output folder: results CSV/.npz, metadata.json (default %(default)s)")
     p.add_argument("--fmu-dir", default=None, help="where the FMUs are built and cached")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or set-up lines (the summary is printed)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("validate", help="validate a scenario file: the schema, the plants' initial conditions and"
                        " (unless --schema-only) the FMUs' model descriptions (built-in FMUs built if needed)")
@@ -571,7 +572,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reference-thesis",
                        help="the thesis's Mach-tracking scenario as one ODE (the reference), with plots")
     p.add_argument("-o", "--output", default="results/reference", help="output folder")
-    p.add_argument("--variant", choices=("exact", "thesis"), default="exact")
+    p.add_argument("--variant", choices=("exact", "thesis"), default="exact",
+                   help="the IMC law's algebra: exact (default) or the thesis's small-angle fits")
     p.add_argument("--no-check", action="store_true", help="skip the second integrator")
     p.add_argument("--law", choices=("limit_aware", "thesis"), default="limit_aware",
                    help="the controller: the limit-aware IMC (default, as the controller FMU) or the thesis's law alone")
@@ -607,7 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="largest deviations per common column of two run folders")
     p.add_argument("run_a")
     p.add_argument("run_b")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the deviations as strict JSON")
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("reference",
                        help="a scenario's commands through the monolithic reference, in the run result format")
@@ -626,7 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--restart", action="store_true", help="delete the folder's campaign results and start over")
     p.add_argument("--fmu-dir", default=None, help="where the FMUs are built and cached")
     p.add_argument("--no-plots", action="store_true", help="no plots at the end (hsv-cosim campaign-plot DIR)")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or set-up lines (the summary is printed)")
     p.set_defaults(func=cmd_campaign)
     p = sub.add_parser("campaign-plot", help="plots of a campaign folder (percentile bands, histograms, pass rates)")
     p.add_argument("campaign_dir")

@@ -1494,7 +1494,7 @@ def _bracket_root(step1, x0, r0, tol):
 # ----------------------------------------------------------------------------------------
 def routh_check(gains: Sequence[float], cdm: CdmModel | None, mach: float, altitude_m: float,
                 trim: CdmTrim | None = None) -> dict[str, Any]:
-    """Reduced Routh check of the IMC loop (imc_check_on_published_model.md Section 6.2).
+    """Reduced Routh check of the IMC loop of thesis Section 4.3 (it shows the Table 4.3 gains unstable).
 
     Linearize at the CDM trim (gamma = 0) with M frozen, phi constant and ideal actuators.  With
     ``G = d gamma_dot / d alpha`` along the moment-trimming elevator

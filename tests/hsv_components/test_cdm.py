@@ -1,7 +1,11 @@
 """Tests of hsv_components.cdm: the control design model of thesis Section 2.2.
 
-Reference numbers are from /work/shared/reference/hsv_model_facts.md (Sections 4 and 5) and
-the sign corrections from imc_check_on_published_model.md (Section 2).
+Reference numbers ("the facts" below) are the rigid CDM table of Parker et al. (2007, J. Guid.
+Control Dyn. 30(3)) as coded in public MATLAB transcriptions -- S1 = GitHub
+adam-yarrow/ECEN5738-Project, S2 = GitHub unm-hscl/vigsiv-CSS-L-STOC-ECF (a linearization
+script and a published A, B), S3 = a third copy, HFVParams.m -- and the rigid trim, poles and
+zeros recomputed from that table (not published values).  The sign corrections are slips of
+thesis Eq. 2.35, 2.41/4.8, 2.42/4.4 and 4.9, re-derived from the equations of motion (Eq. 2.2).
 """
 from __future__ import annotations
 
@@ -24,8 +28,8 @@ from hsv_components.state import ETA, ETA_DOT, RIGID, InputIndex, StateIndex
 
 FT = units.FT
 DEG = units.DEG
-#: Parker trim condition of hsv_model_facts.md Section 5 ("Rigid CDM trim computed from the
-#: Section 4 table"): V = 7702.08 ft/s, h = 85,000 ft, gamma = 0, m = 300 slug/ft.
+#: Parker trim condition (the rigid trim recomputed from the Parker table): V = 7702.08 ft/s,
+#: h = 85,000 ft, gamma = 0, m = 300 slug/ft.
 TRIM_V = 7702.08 * FT
 TRIM_H = 85_000.0 * FT
 
@@ -75,7 +79,7 @@ def _flexible_model(earth_radius_m=EARTH_RADIUS_M, atmosphere="us1976"):
 
 # ------------------------------------------------------------------ Parker reproduction
 def test_parker_constants_in_si():
-    """Section 4 / 1a values converted with hsv_components.units and back."""
+    """Parker-table values converted with hsv_components.units and back."""
     veh = parker_2007_vehicle()
     co = parker_2007_coefficients()
     assert veh.mass_kg_m / units.SLUG_PER_FT == pytest.approx(300.0, rel=1e-15)
@@ -101,7 +105,7 @@ def test_parker_constants_in_si():
 
 
 def test_parker_trim_reproduces_facts(parker_trim):
-    """hsv_model_facts.md Section 5: alpha 1.6446 deg, delta_e 12.540 deg, phi 0.2681.
+    """Rigid trim recomputed from the Parker table: alpha 1.6446 deg, delta_e 12.540 deg, phi 0.2681.
 
     Reproduced with g = 32.174 ft/s^2 and the exponential density (rho = rho0 exactly at
     85,000 ft, so qbar = 2000.0 psf): alpha = 1.64457 deg, delta_e = 12.53997 deg,
@@ -126,7 +130,7 @@ def test_parker_trim_reproduces_facts(parker_trim):
 @pytest.mark.parametrize("g_ft_s2, reproduces", [(32.17, True), (32.174, True),
                                                  (32.17405, True), (32.2, False)])
 def test_parker_trim_gravity_sensitivity(g_ft_s2, reproduces):
-    """Which g reproduces Section 5: 32.17 (S3), 32.174 and 32.17405 (S2 script) all do
+    """Which g reproduces the recomputed trim: 32.17 (S3), 32.174 and 32.17405 (S2 script) all do
     (alpha 1.64426, 1.64457, 1.64457 deg); 32.2 (S2's numeric A) gives alpha = 1.64657 deg,
     2.0e-3 deg off, just outside the tolerance.  The facts' numbers are consistent with
     g = 32.174 (|d alpha| 4e-5 deg) rather than 32.17 (3.4e-4 deg)."""
@@ -146,7 +150,7 @@ def test_parker_trim_with_us1976_density_also_reproduces():
 
 def test_parker_poles_and_zero_at_trim(parker, parker_trim):
     """Short period +1.694 / -1.764 rad/s and the delta_e -> gamma zero +3.501 rad/s
-    (hsv_model_facts.md Section 5), both to 0.01."""
+    (recomputed from the Parker table at the rigid trim), both to 0.01."""
     a5, b5 = _rigid_linearization(parker, parker_trim.x, parker_trim.u)
     p = poles(a5)
     assert p[0].real == pytest.approx(1.694, abs=0.01) and abs(p[0].imag) == 0.0
@@ -161,7 +165,7 @@ def test_parker_poles_and_zero_at_trim(parker, parker_trim):
 
 
 def _constant_thrust_rhs(t, x, u, model):
-    """Rigid V-form of hsv_model_facts.md Section 2a with the Parker thrust held at its
+    """Rigid V-form (flat Earth, constant g, as S1--S3) with the Parker thrust held at its
     2000-psf value, T = beta polynomial independent of qbar (as S1--S3 code it)."""
     v, a, q, h, th = (x[i] for i in RIGID)
     de, phi = u[InputIndex.ELEVATOR], u[InputIndex.FUEL_AIR_RATIO]
@@ -187,7 +191,7 @@ def test_parker_phugoid_depends_on_thrust_scaling(parker, parker_trim):
     damping at trim and the phugoid is nearly undamped: -1.80e-5 +- 0.03926j rad/s.  With
     the thrust frozen at its 2000-psf polynomial (how S1--S3 code Parker's table) the same
     trim gives -8.16e-4 +- 0.04232j and the extra small zero -3.06e-4 of the facts'
-    delta_e -> gamma list, so the Section 5 phugoid was computed with constant thrust.
+    delta_e -> gamma list, so the facts' phugoid was computed with constant thrust.
     The short period and the +3.5 zero hardly depend on this choice.
     """
     a5, _ = _rigid_linearization(parker, parker_trim.x, parker_trim.u)
@@ -211,9 +215,9 @@ def test_parker_phugoid_depends_on_thrust_scaling(parker, parker_trim):
 
 
 def test_parker_jacobian_at_s2_point(parker):
-    """S2 linearization point (hsv_model_facts.md Section 5): entries to 1 %.
+    """S2 linearization point (its published A, B; alpha 1.5153 deg, phi 0.2514): entries to 1 %.
 
-    The facts order the states [h, V, alpha, theta, Q] and the inputs [phi, delta_e], so
+    S2 orders the states [h, V, alpha, theta, Q] and the inputs [phi, delta_e], so
     A23 = dVdot/dalpha, A53 = dQdot/dalpha, B21 = dVdot/dphi, B22 = dVdot/ddelta_e,
     B52 = dQdot/ddelta_e.  ft -> m: ft/s^2 entries are multiplied by units.FT.
     """

@@ -77,3 +77,13 @@ def test_plots_draw_round_off_as_a_deviation_and_zoom_until_the_recovery():
     # |error| = 0.5 exp(-t/40) deg falls below 0.02 deg after 40 ln 25 = 128.8 s; then 10 s more
     assert 138.0 < window < 140.0
     assert recovery_window_s(Res(), 100.0, 60.0, t_next=150.0) == 50.0  # never past the next command
+
+
+def test_every_option_of_every_command_has_help_text():
+    import argparse
+
+    from orchestration.cli import build_parser
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    missing = [f"{name} {'/'.join(a.option_strings)}" for name, p in sub.choices.items()
+               for a in p._actions if a.option_strings and a.help is None and not isinstance(a, argparse._HelpAction)]
+    assert missing == []
