@@ -449,10 +449,8 @@ def cmd_compare(args) -> int:
 
 def cmd_reference(args) -> int:
     from pathlib import Path
-    from orchestration.run import check_initial_conditions, run_reference
-    from orchestration.scenario import load_scenario
-    check_initial_conditions(load_scenario(args.scenario)[0], args.scenario)
-    res = run_reference(args.scenario, Path(args.output), method=args.method)
+    from orchestration import api
+    res = api.run_reference(args.scenario, Path(args.output), method=args.method).record
     if res.interrupted:
         print(f"hsv-cosim reference: {res.stop_reason}; the metadata is in {res.out_dir}", file=sys.stderr)
         return 130
@@ -662,8 +660,8 @@ def main(argv: list[str] | None = None) -> int:
         if isinstance(getattr(args, "scenario", None), str):
             load_scenario(args.scenario)  # the file's own mistakes first (cheap), before any folder is made
         if args.command in _OUTPUT_FOLDER_COMMANDS and getattr(args, "output", None):
-            from orchestration.results import prepare_output_dir
-            prepare_output_dir(args.output)  # a file there, or a folder that cannot be made: exit 2 now
+            from orchestration.results import check_output_dir
+            check_output_dir(args.output)  # a file there, or a folder that cannot be made: exit 2 now
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"hsv-cosim {args.command}: interrupted by the user (Ctrl-C)", file=sys.stderr)

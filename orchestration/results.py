@@ -74,6 +74,24 @@ def prepare_output_dir(out_dir: str | Path) -> Path:
     return out
 
 
+def check_output_dir(out_dir: str | Path) -> None:
+    """:func:`prepare_output_dir` as a check: raise its :class:`OutputFolderError` if ``out_dir``
+    cannot be made and written, and leave nothing behind (the folders it had to create are
+    removed again), so that a command refused later for another reason wrote nothing."""
+    out = Path(out_dir)
+    missing = []
+    p = out
+    while not p.exists() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    prepare_output_dir(out)
+    for folder in missing:  # deepest first
+        try:
+            folder.rmdir()
+        except OSError:
+            break
+
+
 def remove_stale_results(out_dir: Path, base: str) -> None:
     """Delete the result files of an earlier run in ``out_dir`` (a stale .npz would otherwise be
     read in place of the new run's CSV)."""
