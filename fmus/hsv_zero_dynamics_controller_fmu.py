@@ -17,7 +17,7 @@ Inputs
     [rad/s] and ``fuel_air_ratio`` [-] are accepted (the measured inputs of
     ``HsvImcController``, so a scenario's plant -> controller connections survive a swap of the
     controller) and not used: no output depends on them.  A non-finite input is refused
-    (``ValueError``, fmi2Fatal) with its name and value.
+    (``ValueError``, fmi2Error) with its name and value.
 Outputs (computed from the current inputs)
     ``elevator_cmd_rad`` [rad] (Eq. 4.30, the regular root, corrected) and
     ``fuel_air_ratio_cmd`` [-] (Eq. 4.31, corrected, or from the M_dot equation): the law's
@@ -35,7 +35,7 @@ Where the law is undefined (``law_status`` != 0)
     and the flags say why; nothing is NaN.  A warning is logged when the law becomes undefined
     and an info message when it is defined again.  At initialization there is no valid command
     to hold: a law that is undefined at the initial inputs is refused (``ValueError``,
-    fmi2Fatal, with the inputs and the reason).  With ``phi_equation = 0`` the elevator of Eq.
+    fmi2Error, with the inputs and the reason).  With ``phi_equation = 0`` the elevator of Eq.
     4.30 is defined inside the singular-alpha band, but the held pair is kept together (an
     elevator without its phi holds neither M nor gamma).
 Parameters

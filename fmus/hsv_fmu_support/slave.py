@@ -25,7 +25,7 @@ The base class does the rest:
   relative (:data:`CONTRACT_ABS_TOL_S` absolute near t = 0), and ``step_size`` must be
   finite and > 0, and a step must not end after the stop time declared in
   ``fmi2SetupExperiment`` (same tolerance); otherwise ``ValueError`` with the expected and the
-  actual values, which PythonFMU turns into an FMI error (``fmi2Fatal``).
+  actual values, which the FMI library turns into ``fmi2Error``.
 * **FMU state**: :meth:`_get_fmu_state` returns a deep, JSON-able copy of every variable, of
   every attribute in ``STATE_ATTRIBUTES`` (numpy arrays included), of the clock and of the
   phase; :meth:`_set_fmu_state` restores fresh copies.  Serialization is JSON.
