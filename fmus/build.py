@@ -215,7 +215,7 @@ def build_fmu(spec: FmuSpec, dest_dir: str | Path | None = None, force: bool = F
             cls = getattr(sys.modules[script.stem], spec.model_identifier)
             de = cls.default_experiment
             patch_fmu(built, cls.VARIABLES, start_time=de.start_time, stop_time=de.stop_time,
-                      step_size=de.step_size)
+                      step_size=de.step_size, tolerance=de.tolerance)
             install_library(built, build_library(dest_dir / ".native"))
             _validate(built)
             partial = fmu.with_name(fmu.name + ".partial")

@@ -44,7 +44,7 @@ def _expand(names, params: list[str], inputs: list[str]) -> list[str]:
 
 
 def patch(xml_bytes: bytes, table: tuple[VarSpec, ...], *, start_time: float = 0.0,
-          stop_time: float = 10.0, step_size: float = 0.01) -> bytes:
+          stop_time: float = 10.0, step_size: float = 0.01, tolerance: float | None = None) -> bytes:
     """The patched modelDescription (see the module docstring)."""
     check_table(table)
     root = ET.fromstring(xml_bytes)
@@ -82,9 +82,10 @@ def patch(xml_bytes: bytes, table: tuple[VarSpec, ...], *, start_time: float = 0
             u = ET.SubElement(ud, "Unit", {"name": name})
             ET.SubElement(u, "BaseUnit", units[name].base_unit_attributes())
         _insert(root, ud)
-    _insert(root, ET.Element("DefaultExperiment", {"startTime": _fmt(start_time),
-                                                   "stopTime": _fmt(stop_time),
-                                                   "stepSize": _fmt(step_size)}))
+    experiment = {"startTime": _fmt(start_time), "stopTime": _fmt(stop_time), "stepSize": _fmt(step_size)}
+    if tolerance is not None:
+        experiment["tolerance"] = _fmt(tolerance)
+    _insert(root, ET.Element("DefaultExperiment", experiment))
     params = [s.name for s in table if s.causality == "parameter"]
     inputs = [s.name for s in table if s.causality == "input"]
     ms = ET.Element("ModelStructure")
@@ -118,7 +119,7 @@ def _insert(root: ET.Element, element: ET.Element) -> None:
     root.append(element)
 
 
-def patch_fmu(fmu_path: str | Path, table: tuple[VarSpec, ...], **experiment: float) -> None:
+def patch_fmu(fmu_path: str | Path, table: tuple[VarSpec, ...], **experiment: float | None) -> None:
     """Rewrite the FMU zip with its modelDescription patched (other members unchanged)."""
     fmu_path = Path(fmu_path)
     with zipfile.ZipFile(fmu_path) as zin:

@@ -191,6 +191,13 @@ def plant_variables(model_kind: str, choking: VarSpec | None,
         real("internal_step_max_s", "parameter", "largest internal RK4 step [s]: each doStep takes"
              " ceil(h / internal_step_max_s) equal steps landing exactly on its end",
              start=DEFAULT_INTERNAL_STEP_MAX_S, min=1e-6, max=INTERNAL_STEP_MAX_LIMIT_S),
+        integer("integrator", "parameter", "1: Dormand-Prince 5(4) under error control (the"
+                " default), tolerance integrator_rtol unless fmi2SetupExperiment gives one; 0:"
+                " fixed-substep RK4, ceil(h / internal_step_max_s) equal steps",
+                start=INTEGRATOR_DOPRI54, min=INTEGRATOR_RK4, max=INTEGRATOR_DOPRI54),
+        real("integrator_rtol", "parameter", "relative tolerance of integrator 1 when the host gives"
+             " none in fmi2SetupExperiment (absolute: rtol x the state's typical magnitudes)",
+             start=DEFAULT_INTEGRATOR_RTOL, min=1e-14, max=1e-2),
     ]
     # ---- dispersion multipliers (issue 6): VehicleParameters fields of the same name, nominal 1;
     # declared min: the smallest positive normal double (the declared form of "> 0")
@@ -235,16 +242,29 @@ def vehicle_parameters(json_text: str, flexible: bool,
     return p.replace(flexible=bool(flexible), **dispersed)
 
 
+#: the plant's ``integrator`` parameter: fixed-substep RK4, or error-controlled Dormand-Prince 5(4)
+INTEGRATOR_RK4, INTEGRATOR_DOPRI54 = 0, 1
+#: ``integrator_rtol``'s default (the tolerance when the host gives none)
+DEFAULT_INTEGRATOR_RTOL = 1e-8
+
+
 class PlantSlave(HsvSlave):
     """Adapter logic of the plant FMUs (see the module docstring); subclassed by each script."""
 
-    STATE_ATTRIBUTES = ("_x", "_u_held")
+    #: ``_h_next``: the error-controlled integrator's step-size memory (part of the FMU state, so
+    #: that a restored state continues bit for bit)
+    STATE_ATTRIBUTES = ("_x", "_u_held", "_h_next")
+    #: whether the script's model has the error-controlled integrator (advance_adaptive)
+    ADAPTIVE = False
+
     REAL_BLOCK = _REAL_OUTPUTS
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._x = np.zeros(len(STATE_NAMES))
         self._u_held = (0.0, 0.0)
+        self._h_next = 0.0
+        self._setup_rtol: float | None = None
         self._model = None
         self._model_key = None
 
@@ -275,7 +295,39 @@ class PlantSlave(HsvSlave):
             self._model = self.build_model(vehicle_parameters(key[0], key[1], dict(multipliers)))
             self._model_key = key
 
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        super().setup_experiment(start_time, stop_time, tolerance)
+        self._setup_rtol = None if tolerance is None else float(tolerance)
+
+    @property
+    def rtol(self) -> float:
+        """The error-controlled integrator's relative tolerance: fmi2SetupExperiment's, else
+        the parameter ``integrator_rtol``."""
+        return self._setup_rtol if self._setup_rtol is not None else float(self.integrator_rtol)
+
+    def _advance(self, x: np.ndarray, u: tuple[float, float], h_s: float) -> np.ndarray:
+        """One communication step with the chosen integrator (its step memory kept)."""
+        if self.integrator == INTEGRATOR_DOPRI54:
+            x_new, self._h_next = self.advance_adaptive(x, u, h_s, self.rtol, self._h_next)
+            return x_new
+        return self.advance(x, u, h_s)
+
+    def advance_adaptive(self, x, u, h_s, rtol, h_try_s):
+        """(state, next step) by the error-controlled integrator; scripts with ADAPTIVE."""
+        raise NotImplementedError
+
     def initialize(self) -> None:
+        if self.integrator not in (INTEGRATOR_RK4, INTEGRATOR_DOPRI54) or (
+                self.integrator == INTEGRATOR_DOPRI54 and not self.ADAPTIVE):
+            allowed = "0 (RK4) or 1 (Dormand-Prince 5(4))" if self.ADAPTIVE else "0 (RK4; this plant has no other)"
+            raise ValueError(f"{self.instance_name}: integrator={self.integrator!r} is not allowed: {allowed}")
+        rtol = self.rtol
+        if not (1e-14 <= rtol <= 1e-2):
+            raise ValueError(f"{self.instance_name}: the integrator's relative tolerance {rtol!r}"
+                             f" ({'fmi2SetupExperiment' if self._setup_rtol is not None else 'integrator_rtol'})"
+                             " is outside the allowed range [1e-14, 0.01]")
+        self._h_next = 0.0
         h_max = self.internal_step_max_s
         if not (0.0 < h_max <= INTERNAL_STEP_MAX_LIMIT_S):
             raise ValueError(f"{self.instance_name}: internal_step_max_s={h_max!r} outside the"
@@ -313,10 +365,12 @@ class PlantSlave(HsvSlave):
 
     def step(self, current_time: float, step_size: float) -> bool:
         u = (self.elevator_rad, self.fuel_air_ratio)
+        h_memory = self._h_next
         try:
-            x = self.advance(self._x, u, step_size)
+            x = self._advance(self._x, u, step_size)
             loads = self.evaluate(x, u)
         except OutOfDomainError as exc:
+            self._h_next = h_memory  # a refused step leaves the state, memory included, as it was
             code = stop_code(exc)
             self._set_stop(code, str(exc))
             self.log_discard(f"doStep(currentCommunicationPoint={current_time!r},"

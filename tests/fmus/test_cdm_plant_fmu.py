@@ -43,7 +43,7 @@ def test_cdm_plant_holds_its_trim_under_simulate_fmu(unzipped, cdm_trim):
 
 def test_steps_equal_cdm_advance_and_loads_equal_the_curve_fits(open_fmu, cdm_trim):
     model, tr = cdm_trim
-    p = open_fmu(CDM_PLANT).initialize()
+    p = open_fmu(CDM_PLANT).initialize(integrator=0)  # RK4, the named option: cdm_advance bit for bit
     assert np.array_equal(_state(p), tr.x)
     u = np.array([tr.elevator_rad + 0.05 * DEG, tr.fuel_air_ratio - 0.005])
     p.set(elevator_rad=u[0], fuel_air_ratio=u[1])

@@ -12,7 +12,7 @@ from fmpy.fmi1 import FMICallException
 from hsv_components.state import STATE_NAMES, StateIndex
 from hsv_components.units import DEG
 
-from conftest import PLANT
+from conftest import CDM_PLANT, PLANT
 
 pytestmark = pytest.mark.integration
 
@@ -54,7 +54,7 @@ def test_initial_outputs_are_the_trim(open_fmu, truth_trim):
 def test_variable_steps_land_exactly_and_equal_truth_model_advance(open_fmu, truth_trim, h_max):
     """Cross-formulation (STYLE G11): the FMU-hosted plant equals TruthModel.advance, bit for bit."""
     model, tr = truth_trim
-    p = open_fmu(PLANT).initialize(internal_step_max_s=h_max)
+    p = open_fmu(PLANT).initialize(internal_step_max_s=h_max, integrator=0)  # RK4, the named option
     u = np.array([tr.elevator_rad + 0.05 * DEG, tr.fuel_air_ratio - 0.005])  # off trim: the state moves
     p.set(elevator_rad=u[0], fuel_air_ratio=u[1])
     x = tr.state.copy()
@@ -150,7 +150,7 @@ def test_explicit_initial_state(open_fmu, truth_trim):
     x0[StateIndex.PITCH_RATE] = 0.01
     x0[StateIndex.ETA1] = 0.05
     params = {"init_mode": 1, **{f"init_{n}": float(v) for n, v in zip(STATE_NAMES, x0)}}
-    p = open_fmu(PLANT).initialize(elevator_rad=0.1, fuel_air_ratio=0.6, **params)
+    p = open_fmu(PLANT).initialize(elevator_rad=0.1, fuel_air_ratio=0.6, integrator=0, **params)
     assert np.array_equal(_state(p), x0)
     assert (p.get("trim_elevator_rad"), p.get("trim_fuel_air_ratio")) == (0.1, 0.6)
     assert p.get("thrust_N_m") == model.loads(x0, [0.1, 0.6]).thrust_N_m
@@ -228,3 +228,46 @@ def test_real_outputs_read_in_any_order_or_subset_agree(open_fmu, truth_trim):
         assert p.fmu.getReal([]) == []
     assert single["flight_path_angle_rad"] == single["pitch_angle_rad"] - single["alpha_rad"]
     assert single["trim_elevator_rad"] == tr.elevator_rad and single["mach"] > 8.8
+
+
+def test_the_error_controlled_integrator_tracks_rk4_takes_the_hosts_tolerance_and_restores_exactly(open_fmu):
+    """integrator = 1 (Dormand-Prince 5(4)): close to the fixed-substep RK4 over 0.5 s of an
+    elevator step, looser with a looser fmi2SetupExperiment tolerance, bit-identical after a
+    state restore (the step-size memory is part of the state); the same in the CDM plant."""
+    names = ("velocity_m_s", "alpha_rad", "pitch_rate_rad_s", "altitude_m", "eta1_m")
+
+    def run(integrator, h, tolerance=None, fmu=PLANT):
+        p = open_fmu(fmu)
+        p.fmu.setupExperiment(startTime=0.0, tolerance=tolerance)
+        p.set(integrator=integrator)
+        p.fmu.enterInitializationMode()
+        p.fmu.exitInitializationMode()
+        p.set(elevator_rad=p.get("trim_elevator_rad") + 0.0005)
+        n = int(round(0.5 / h))
+        for k in range(n):
+            p.step(h)
+            if k == n // 2:
+                state, t_saved = p.fmu.getFMUstate(), p.t
+        x = np.array([p.get(v) for v in names])
+        p.fmu.setFMUstate(state)
+        p.t = t_saved
+        for _ in range(n // 2 + 1, n):
+            p.step(h)
+        assert np.array_equal(x, [p.get(v) for v in names])  # the restored run is the same run
+        return x
+
+    fine = run(0, 0.0005)
+    scale = np.maximum(np.abs(fine), 1e-3)
+    tight = np.max(np.abs(run(1, 0.05) - fine) / scale)
+    loose = np.max(np.abs(run(1, 0.05, tolerance=1e-5) - fine) / scale)
+    assert tight < 1e-7 and tight < loose < 1e-4  # measured 2.8e-9 and, at 1e-6, 3.3e-7
+    cdm_fine = run(0, 0.0005, fmu=CDM_PLANT)
+    cdm = np.max(np.abs(run(1, 0.05, fmu=CDM_PLANT) - cdm_fine) / np.maximum(np.abs(cdm_fine), 1e-3))
+    assert cdm < 1e-7
+    p = open_fmu(PLANT)
+    p.fmu.setupExperiment(startTime=0.0)
+    p.set(integrator=2)
+    p.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        p.fmu.exitInitializationMode()
+    assert "integrator=2 is not allowed" in p.text()

@@ -74,8 +74,10 @@ def test_input_start_values_are_the_default_trim_and_the_plant_alone_holds_it(fm
     """Issue 11: the inputs' start values are the plant's trim inputs at its default initial
     condition (bit for bit), so ``fmpy.simulate_fmu`` of the plant alone, with nothing
     connected, holds the trim over its DefaultExperiment (0..10 s) instead of leaving the
-    envelope (the short period is unstable, +3.3 1/s: the round-off of the trim grows to
-    ~3e-4 rad of alpha in 10 s)."""
+    envelope.  The short period is unstable (+3.3 1/s: e^33 over the 10 s), so what alpha does
+    is round-off amplified about 1e14 times: 3.8e-3 rad with the default Dormand-Prince 5(4)
+    (its steps of a whole communication step), 3.1e-4 rad with RK4 at 2.5 ms, whatever the
+    tolerance (1e-8 to 1e-12 give the same)."""
     from fmpy import read_model_description, simulate_fmu
     md = read_model_description(str(fmu_paths[name]))
     start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "input"}
@@ -86,5 +88,5 @@ def test_input_start_values_are_the_default_trim_and_the_plant_alone_holds_it(fm
     res = simulate_fmu(str(fmu_paths[name]), output=["alpha_rad", "mach", "in_envelope"])
     assert res["time"][-1] == pytest.approx(float(md.defaultExperiment.stopTime))
     assert np.all(res["in_envelope"])
-    assert np.max(np.abs(res["alpha_rad"] - res["alpha_rad"][0])) < 1e-3
+    assert np.max(np.abs(res["alpha_rad"] - res["alpha_rad"][0])) < 1e-2
     assert np.max(np.abs(res["mach"] - 8.89)) < 1e-4
