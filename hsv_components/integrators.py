@@ -92,6 +92,11 @@ ADAPTIVE_STATE_SCALE = (1000.0, 0.01, 0.01, 1000.0, 0.01, 0.01, 0.1, 0.01, 0.1, 
 ADAPTIVE_H_MAX_S = 0.05
 #: step-size controller: safety factor, and the bounds of the change per step
 DP_SAFETY, DP_FACTOR_MIN, DP_FACTOR_MAX = 0.9, 0.2, 5.0
+#: the PI step-size controller's exponents (Hairer, Norsett, Wanner, "Solving Ordinary
+#: Differential Equations I", Sec. II.4, the stabilized controller of their DOPRI5 code):
+#: h_new = h * safety * err^-(0.2 - 0.75 beta) * err_previous^beta
+DP_BETA = 0.04
+DP_ALPHA = 0.2 - 0.75 * DP_BETA
 #: more steps than this within one call is an error (a model the tolerance cannot follow)
 DP_MAX_STEPS = 200_000
 
@@ -104,7 +109,8 @@ def dopri54_advance(k, aux, x, u, h: float, rtol: float, atol, h_try: float, h_m
 
     The error of a step is the RMS over the components of ``e_i / (atol_i + rtol max(|x_i|,
     |x5_i|))``; a step is accepted when it is <= 1, and the next step is the current one times
-    ``0.9 err^(-1/5)`` within [0.2, 5] (no growth right after a rejection), at most ``h_max``.
+    ``0.9 err^-(0.2 - 0.75 beta) err_prev^beta`` (the PI controller, :data:`DP_BETA`) within
+    [0.2, 5] (no growth right after a rejection; ``0.9 err^-0.2`` after one), at most ``h_max``.
     The last step is cut to land exactly on ``h``.  A step whose stages are not finite (a
     trial step into a region where the model is undefined) is rejected like a too large one.
     ``h_try <= 0`` starts from ``min(h, h_max)`` / 10.  ``stats`` (3 floats) accumulates the
@@ -135,6 +141,7 @@ def dopri54_advance(k, aux, x, u, h: float, rtol: float, atol, h_try: float, h_m
     stats[2] += 1.0
     steps = 0
     rejected_last = False
+    err_previous = 1e-4  # the PI controller's memory of the last accepted error
     while t < h:
         last = t + dt >= h * (1.0 - 1e-12)
         step = h - t if last else dt
@@ -175,7 +182,8 @@ def dopri54_advance(k, aux, x, u, h: float, rtol: float, atol, h_try: float, h_m
                 y[i] = y5[i]
                 k1[i] = k7[i]  # first stage of the next step (FSAL)
             stats[0] += 1.0
-            factor = DP_FACTOR_MAX if err == 0.0 else DP_SAFETY * err ** -0.2
+            factor = DP_FACTOR_MAX if err == 0.0 else DP_SAFETY * err ** -DP_ALPHA * err_previous ** DP_BETA
+            err_previous = err if err > 1e-4 else 1e-4
             if factor > DP_FACTOR_MAX:
                 factor = DP_FACTOR_MAX
             if factor < DP_FACTOR_MIN:

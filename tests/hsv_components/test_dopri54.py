@@ -41,13 +41,13 @@ def test_error_follows_the_tolerance_and_beats_fixed_rk4_at_equal_cost(case):
         x, evals = _run(model, x0, u, rtol)
         errors[rtol], costs[rtol] = float(np.max(np.abs(x - ref) / SCALE)), evals
     assert errors[1e-6] > errors[1e-8] > errors[1e-10]
-    assert errors[1e-8] < 5e-6 and errors[1e-10] < 5e-8  # measured 4.9e-7 and 5.2e-9
+    assert errors[1e-8] < 5e-6 and errors[1e-10] < 5e-8  # measured 4.0e-7 and 4.0e-9
     x_rk4 = x0.copy()
     for _ in range(10):
         x_rk4 = model.advance(x_rk4, u, 0.1)  # 40 RK4 steps of 2.5 ms: 1,600 evaluations
     rk4_error = float(np.max(np.abs(x_rk4 - ref) / SCALE))
-    assert costs[1e-6] < 1600 / 1.5  # measured 760
-    assert costs[1e-8] <= 1.1 * 1600 and errors[1e-8] < rk4_error  # measured 1,612; 4.9e-7 vs 9.6e-7
+    assert costs[1e-6] < 1600 / 1.5  # measured 700
+    assert costs[1e-8] <= 1.1 * 1600 and errors[1e-8] < rk4_error  # measured 1,516; 4.0e-7 vs 9.6e-7
 
 
 def test_compiled_and_plain_python_take_the_same_steps(case):

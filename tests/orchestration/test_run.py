@@ -104,7 +104,7 @@ def test_a_failed_initialization_is_recorded_as_such(tmp_path, fmu_dir):
 def test_the_limit_aware_trim_hold_is_on_its_manifold(tmp_path, fmu_dir):
     """The shipped trim_hold (the limit-aware law, the default): the observer started on the
     trim makes the law's references the truth model's trim, so alpha - alpha_r and Q - Q_r are
-    zero to the plant integrator's tolerance (measured 2.1e-8 deg with the default Dormand-Prince
+    zero to the plant integrator's tolerance (measured 1.0e-8 deg with the default Dormand-Prince
     5(4) at rtol 1e-8; 1e-11 deg with RK4) and the commands are the trim inputs (issue 10:
     <= 0.02 deg, deg/s)."""
     sc = _scenario(tmp_path, {"stop_time_s = 60.0": "stop_time_s = 10.0"})
