@@ -8,6 +8,6 @@ An installed package (with ``hsv_components`` and ``orchestration``), so that an
 * :mod:`fmus.hsv_fmu_support`: the plumbing every FMU ships (base slave, interface tables,
   model-description patch, run-time environment);
 * :mod:`fmus.build`: builds and caches the FMUs, by default in the per-user cache folder
-  (:data:`fmus.build.DEFAULT_DEST`);
+  (:func:`fmus.build.default_fmu_dir`);
 * :mod:`fmus.native_build` and ``native/hsv_fmi2.c``: the FMUs' FMI library.
 """

@@ -62,10 +62,6 @@ def default_fmu_dir() -> Path:
     cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(cache) / "hsv-cosim" / "fmus"
 
-
-#: the default FMU folder when this module was imported (:func:`default_fmu_dir` reads the
-#: environment at each call)
-DEFAULT_DEST = default_fmu_dir()
 #: capability flags passed to the PythonFMU builder
 BUILD_OPTIONS = {"needsExecutionTool": False, "canGetAndSetFMUstate": True,
                  "canSerializeFMUstate": True}

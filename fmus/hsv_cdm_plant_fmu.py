@@ -78,8 +78,6 @@ class HsvCdmPlant(PlantSlave):
                                    " out of range)")
         return x_new
 
-    ADAPTIVE = True
-
     def advance_adaptive(self, x, u, h_s, rtol, h_try_s):
         from hsv_components.cdm import cdm_advance_adaptive
         self._checker.check_input(u[0], u[1])

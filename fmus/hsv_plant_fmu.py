@@ -67,8 +67,6 @@ class HsvTruthModelPlant(PlantSlave):
         tr = trim(self._model, mach=mach, altitude_m=altitude_m, gamma_rad=gamma_rad)
         return tr.state, tr.input
 
-    ADAPTIVE = True
-
     def advance(self, x, u, h_s) -> np.ndarray:
         return self._model.advance(x, u, h_s, self.internal_step_max_s)
 

@@ -665,24 +665,24 @@ def cdm_advance_adaptive(model: "CdmModel", x, u, h_s: float, rtol: float = 1e-8
     """The CDM state after ``h_s`` with ``u`` held by the error-controlled Dormand--Prince 5(4)
     integrator (:func:`hsv_components.integrators.dopri54_advance`, the truth model's too);
     returns (state, next step, (accepted, rejected, evaluations))."""
-    from .integrators import ADAPTIVE_H_MAX_S, ADAPTIVE_STATE_SCALE, bind_dopri54
+    from .integrators import ADAPTIVE_H_MAX_S, adaptive_atol, bind_dopri54
     if not (h_s > 0.0 and math.isfinite(h_s)):
         raise ValueError(f"cdm_advance_adaptive: h_s={h_s!r} must be a finite number > 0")
     if not (0.0 < rtol < 1.0):
         raise ValueError(f"cdm_advance_adaptive: rtol={rtol!r} must be in (0, 1)")
     h_max = ADAPTIVE_H_MAX_S if h_max_s is None else h_max_s
-    atol = [rtol * s for s in ADAPTIVE_STATE_SCALE]
+    atol = adaptive_atol(rtol)
     out = np.empty(N_STATES)
     if _CDM_KERNEL:
         stats = np.zeros(3)
         h_next = _CDM_KERNEL["dopri54_advance"](model._k, model._k, np.array(x, dtype=float),
-                                                np.array(u, dtype=float), h_s, rtol, np.array(atol),
+                                                np.array(u, dtype=float), h_s, rtol, atol,
                                                 h_try_s, h_max, out, stats)
     else:
         res, stats = [0.0] * N_STATES, [0.0, 0.0, 0.0]
         h_next = bind_dopri54(cdm_derivatives_aux)(model._k, None, [float(v) for v in x],
-                                                   [float(v) for v in u], h_s, rtol, atol, h_try_s,
-                                                   h_max, res, stats)
+                                                   [float(v) for v in u], h_s, rtol, atol.tolist(),
+                                                   h_try_s, h_max, res, stats)
         out[:] = res
     return out, float(h_next), (int(stats[0]), int(stats[1]), int(stats[2]))
 

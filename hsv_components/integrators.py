@@ -14,7 +14,10 @@ co-simulation coupling contributes; the stability limit w h < 2.8 is never appro
 """
 from __future__ import annotations
 
+import functools
 import math
+
+import numpy as np
 
 #: default largest internal step [s]
 DEFAULT_H_MAX_S = 2.5e-3
@@ -90,6 +93,15 @@ _DP_E1, _DP_E3, _DP_E4, _DP_E5, _DP_E6, _DP_E7 = (71.0 / 57600.0, -71.0 / 16695.
 ADAPTIVE_STATE_SCALE = (1000.0, 0.01, 0.01, 1000.0, 0.01, 0.01, 0.1, 0.01, 0.1, 0.01, 0.1)
 #: largest step of the error-controlled integrator [s]
 ADAPTIVE_H_MAX_S = 0.05
+
+
+@functools.lru_cache(maxsize=16)
+def adaptive_atol(rtol: float) -> np.ndarray:
+    """The absolute tolerance of the error-controlled integrator at ``rtol``: rtol x
+    :data:`ADAPTIVE_STATE_SCALE` (read-only, computed once per tolerance: a step's hot path)."""
+    atol = rtol * np.array(ADAPTIVE_STATE_SCALE)
+    atol.flags.writeable = False
+    return atol
 #: step-size controller: safety factor, and the bounds of the change per step
 DP_SAFETY, DP_FACTOR_MIN, DP_FACTOR_MAX = 0.9, 0.2, 5.0
 #: the PI step-size controller's exponents (Hairer, Norsett, Wanner, "Solving Ordinary

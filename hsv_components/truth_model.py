@@ -70,8 +70,8 @@ from .atmosphere import (ATMOSPHERE_CODES, atmosphere_function, parker_exponenti
 from .constants import GAMMA_AIR, R_AIR_J_KG_K
 from .errors import EnvelopeError, InputLimitError, OutOfDomainError
 from .gasdynamics import oblique_shock
-from .integrators import (ADAPTIVE_H_MAX_S, ADAPTIVE_STATE_SCALE, DEFAULT_H_MAX_S, bind_dopri54, bind_rk4,
-                          dopri54_advance, rk4_advance, substeps)
+from .integrators import (ADAPTIVE_H_MAX_S, ADAPTIVE_STATE_SCALE, DEFAULT_H_MAX_S, adaptive_atol,  # noqa: F401
+                          bind_dopri54, bind_rk4, dopri54_advance, rk4_advance, substeps)
 from .jit import JIT_ENABLED, KernelDomainError, compile_kernel, error_hook_kernel
 from .params import VehicleParameters, default_parameters
 from .propulsion import scramjet
@@ -694,14 +694,14 @@ class TruthModel:
             raise ValueError(f"advance_adaptive: h_s={h_s!r} must be a finite number > 0")
         if not (0.0 < rtol < 1.0):
             raise ValueError(f"advance_adaptive: rtol={rtol!r} must be in (0, 1)")
-        atol = [rtol * s for s in ADAPTIVE_STATE_SCALE]
+        atol = adaptive_atol(rtol)
         if self._k_dopri54 is not None:
             xa = np.array(x, dtype=float)
             ua = np.array(u, dtype=float)
             out = np.empty(N_STATES)
             stats = np.zeros(3)
             try:
-                h_next = self._k_dopri54(self._c_arr, self._cum_arr, xa, ua, h_s, rtol, np.array(atol),
+                h_next = self._k_dopri54(self._c_arr, self._cum_arr, xa, ua, h_s, rtol, atol,
                                          h_try_s, h_max_s, out, stats)
                 return out, float(h_next), (int(stats[0]), int(stats[1]), int(stats[2]))
             except (KernelDomainError, ZeroDivisionError):
@@ -709,7 +709,7 @@ class TruthModel:
         out = [0.0] * N_STATES
         stats = [0.0, 0.0, 0.0]
         h_next = _PY_DOPRI54(self._c, self._cum, [float(v) for v in x], [float(v) for v in u], h_s, rtol,
-                             atol, h_try_s, h_max_s, out, stats)
+                             atol.tolist(), h_try_s, h_max_s, out, stats)
         return np.array(out), float(h_next), (int(stats[0]), int(stats[1]), int(stats[2]))
 
     def advance(self, x, u, h_s: float, h_max_s: float = DEFAULT_H_MAX_S) -> np.ndarray:

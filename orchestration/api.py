@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .shipped import resolve_scenario, unknown_scenario_hint
+from .shipped import resolve_scenario, unknown_scenario_problem
 
 #: the time column of every result array
 TIME = "time_s"
@@ -170,67 +170,25 @@ def _override(doc: dict, key: str, value: Any) -> None:
     node[parts[-1]] = value
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        if isinstance(v, float) and not math.isfinite(v):
-            return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} {v!r} into a scenario file")
-
-
-def _to_toml(doc: dict) -> str:
-    """A scenario document as TOML (tables, arrays of tables, scalars, arrays)."""
-    lines: list[str] = []
-
-    def table(prefix: str, d: dict) -> None:
-        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)
-                   and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v))}
-        if prefix and scalars:
-            lines.append(f"[{prefix}]")
-        for k, v in scalars.items():
-            lines.append(f"{k} = {_toml_value(v)}")
-        if scalars:
-            lines.append("")
-        for k, v in d.items():
-            name = f"{prefix}.{k}" if prefix else k
-            if isinstance(v, dict):
-                table(name, v)
-            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-                for item in v:
-                    lines.append(f"[[{name}]]")
-                    for ik, iv in item.items():
-                        lines.append(f"{ik} = {_toml_value(iv)}")
-                    lines.append("")
-    table("", doc)
-    return "\n".join(lines)
-
-
 def scenario_file(path_or_name: str | Path, folder: Path, **overrides) -> Path:
     """The scenario to run: the file (or shipped scenario) itself, or, with ``overrides``, a
     copy with them applied, written to ``folder/scenario.toml``."""
+    from .scenario import ScenarioError
     path = resolve_scenario(path_or_name)
     if not path.exists():
-        from .scenario import ScenarioError
-        raise ScenarioError(str(path_or_name), [unknown_scenario_hint(path_or_name).split(": ", 1)[1]])
+        raise ScenarioError(str(path_or_name), [unknown_scenario_problem()])
     if not overrides:
         return path
-    from .scenario import ScenarioError
     try:
         doc = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(str(path), [f"cannot be read as TOML: {exc}"]) from None
+    from .campaign import document_to_toml
     for key, value in overrides.items():
         _override(doc, key, value)
     folder.mkdir(parents=True, exist_ok=True)
     out = folder / "scenario.toml"
-    out.write_text(f"# {path.name} with the overrides {sorted(overrides)} (orchestration.api)\n"
-                   + _to_toml(doc))
+    out.write_text(document_to_toml(doc, f"{path.name} with the overrides {sorted(overrides)} (orchestration.api)"))
     return out
 
 

@@ -319,12 +319,18 @@ def _toml_table(lines: list[str], path: list[str], d: dict, header: str | None) 
                 _toml_table(lines, p, item, f"[[{'.'.join(p)}]]")
 
 
-def scenario_to_toml(sc: Scenario) -> str:
-    """A scenario file for ``sc`` (every setting written out; loads back to an equal scenario)."""
-    d = sc.model_dump(by_alias=True, exclude_none=True)
-    lines: list[str] = ["# a case of a robustness campaign, written by hsv-cosim campaign (orchestration/campaign.py)"]
+def document_to_toml(d: dict, comment: str) -> str:
+    """A TOML document for a scenario's nested dict (tables, arrays of tables, scalars, arrays),
+    headed by the line ``# comment``."""
+    lines: list[str] = [f"# {comment}"]
     _toml_table(lines, [], d, None)
     return "\n".join(lines) + "\n"
+
+
+def scenario_to_toml(sc: Scenario) -> str:
+    """A scenario file for ``sc`` (every setting written out; loads back to an equal scenario)."""
+    return document_to_toml(sc.model_dump(by_alias=True, exclude_none=True),
+                            "a case of a robustness campaign, written by hsv-cosim campaign (orchestration/campaign.py)")
 
 
 # ---------------------------------------------------------------------------------------
@@ -488,8 +494,7 @@ def _on_sigint(signum, frame):  # installed in local workers (the parent sees th
         raise KeyboardInterrupt
 
 
-def _worker_init(root: str) -> None:
-    del root  # the packages are installed: a spawned worker imports them as the parent does
+def _worker_init() -> None:
     signal.signal(signal.SIGINT, _on_sigint)
 
 
@@ -775,7 +780,7 @@ def _run_local(tasks: list[CaseTask], workers: int, max_cases_per_worker: int,
     interrupted = False
     while pending and not interrupted:
         ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                                 initargs=("",), max_tasks_per_child=max_cases_per_worker)
+                                 max_tasks_per_child=max_cases_per_worker)
         inflight: dict = {}
         abandon = False
         try:

@@ -61,11 +61,16 @@ def resolve_scenario(arg: str | Path) -> Path:
     return path
 
 
+def unknown_scenario_problem() -> str:
+    """What is wrong with a scenario argument that is neither a file nor a shipped name."""
+    names = ", ".join(shipped_scenarios())
+    return (f"no such file, and no shipped scenario of that name (shipped: {names};"
+            " `hsv-cosim scenarios` lists them)")
+
+
 def unknown_scenario_hint(arg: str | Path) -> str:
     """The sentence for a scenario argument that is neither a file nor a shipped name."""
-    names = ", ".join(shipped_scenarios())
-    return (f"{arg}: no such file, and no shipped scenario of that name (shipped: {names};"
-            " `hsv-cosim scenarios` lists them)")
+    return f"{arg}: {unknown_scenario_problem()}"
 
 
 def copy_scenarios(dest: str | Path, force: bool = False) -> list[Path]:

@@ -254,8 +254,6 @@ class PlantSlave(HsvSlave):
     #: ``_h_next``: the error-controlled integrator's step-size memory (part of the FMU state, so
     #: that a restored state continues bit for bit)
     STATE_ATTRIBUTES = ("_x", "_u_held", "_h_next")
-    #: whether the script's model has the error-controlled integrator (advance_adaptive)
-    ADAPTIVE = False
 
     REAL_BLOCK = _REAL_OUTPUTS
 
@@ -314,14 +312,13 @@ class PlantSlave(HsvSlave):
         return self.advance(x, u, h_s)
 
     def advance_adaptive(self, x, u, h_s, rtol, h_try_s):
-        """(state, next step) by the error-controlled integrator; scripts with ADAPTIVE."""
+        """(state, next step to try) by the error-controlled integrator (raises OutOfDomainError)."""
         raise NotImplementedError
 
     def initialize(self) -> None:
-        if self.integrator not in (INTEGRATOR_RK4, INTEGRATOR_DOPRI54) or (
-                self.integrator == INTEGRATOR_DOPRI54 and not self.ADAPTIVE):
-            allowed = "0 (RK4) or 1 (Dormand-Prince 5(4))" if self.ADAPTIVE else "0 (RK4; this plant has no other)"
-            raise ValueError(f"{self.instance_name}: integrator={self.integrator!r} is not allowed: {allowed}")
+        if self.integrator not in (INTEGRATOR_RK4, INTEGRATOR_DOPRI54):
+            raise ValueError(f"{self.instance_name}: integrator={self.integrator!r} is not allowed:"
+                             " 0 (RK4) or 1 (Dormand-Prince 5(4))")
         rtol = self.rtol
         if not (1e-14 <= rtol <= 1e-2):
             raise ValueError(f"{self.instance_name}: the integrator's relative tolerance {rtol!r}"

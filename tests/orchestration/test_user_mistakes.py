@@ -56,7 +56,7 @@ def test_a_mistake_gives_exit_2_and_one_line(workdir, capsys, argv):
     assert (workdir / "afile.txt").read_text() == "not a scenario\n"  # never overwritten
     assert not list((workdir / "empty").iterdir())
     created = sorted(set(p.name for p in workdir.iterdir()) - set(before))
-    assert created in ([], ["camp"]) and not (workdir / "out.txt").exists()
+    assert created == [] and not (workdir / "out.txt").exists()
 
 
 def test_plots_draw_round_off_as_a_deviation_and_zoom_until_the_recovery():
