@@ -43,6 +43,8 @@ Parameters
 """
 from __future__ import annotations
 
+from operator import attrgetter
+
 from hsv_components.controller.governor import DEFAULT_GOVERNOR
 from hsv_components.controller.imc import DEFAULT_GAINS, ImcController, ImcFlag
 from hsv_components.controller.limit_aware import (CONTROLLER_PARAMETERS, DEFAULT_CEILING_PHI_MARGIN,
@@ -82,6 +84,8 @@ _STEP_REALS = ("elevator_cmd_rad", "fuel_air_ratio_cmd", "alpha_ref_rad", "q_ref
                "mach_command_limited", "gamma_command_limited_rad", "d_mach_1_s", "d_gamma_rad_s", "d_q_rad_s2",
                "phi_upper_bound", "ceiling_altitude_m")
 _N_STEP_REALS = len(_STEP_REALS)
+#: the law's parameters of this FMU, read in one call (checked at every state restore)
+_read_parameters = attrgetter(*CONTROLLER_PARAMETERS)
 _G = DEFAULT_GOVERNOR
 _L = DEFAULT_OBSERVER_BANDWIDTHS_1_S
 
@@ -211,7 +215,7 @@ class HsvImcController(HsvSlave):
 
     def _settings(self) -> tuple:
         """What the law was built from (a change rebuilds it)."""
-        return tuple(getattr(self, n) for n in CONTROLLER_PARAMETERS) + (self._offset,)
+        return _read_parameters(self) + (self._offset,)
 
     def _law_settings(self) -> dict:
         return {n: getattr(self, n) for n in CONTROLLER_PARAMETERS}

@@ -26,9 +26,10 @@ The base class does the rest:
   finite and > 0, and a step must not end after the stop time declared in
   ``fmi2SetupExperiment`` (same tolerance); otherwise ``ValueError`` with the expected and the
   actual values, which the FMI library turns into ``fmi2Error``.
-* **FMU state**: :meth:`_get_fmu_state` returns a deep, JSON-able copy of every variable, of
-  every attribute in ``STATE_ATTRIBUTES`` (numpy arrays included), of the clock and of the
-  phase; :meth:`_set_fmu_state` restores fresh copies.  Serialization is JSON.
+* **FMU state**: :meth:`_get_fmu_state` returns a :class:`~hsv_fmu_support.state.Snapshot`:
+  every variable's value (immutable, held by reference), deep copies of every attribute in
+  ``STATE_ATTRIBUTES`` (numpy arrays included), the clock and the phase;
+  :meth:`_set_fmu_state` restores fresh copies.  Serialization is JSON.
 * **speed** (a master makes the same calls every step): ``get_real`` keeps one getter per
   tuple of value references (an ``operator.attrgetter``, or a slice / ``itemgetter`` of
   ``REAL_BLOCK``) and remembers the last list it was given; ``set_real`` keeps, per tuple, the
@@ -55,7 +56,7 @@ from pythonfmu import (Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi
 from pythonfmu.enums import Fmi2Status
 
 from .runtime import shared_package_mismatches
-from .state import from_jsonable, state_from_bytes, state_to_bytes, to_jsonable
+from .state import Snapshot, deep_copy, state_from_bytes, state_to_bytes
 from .table import VarSpec, check_table
 
 #: relative tolerance of the stepping contract on ``current_time``
@@ -143,6 +144,38 @@ def _variability(spec: VarSpec) -> Fmi2Variability:
     if spec.causality == "parameter":
         return Fmi2Variability.tunable if spec.tunable else Fmi2Variability.fixed
     return Fmi2Variability.continuous if spec.type == "Real" else Fmi2Variability.discrete
+
+
+class _StatePlan:
+    """How a slave class reads and writes its variables for a :class:`Snapshot`: every variable
+    by name, in an order that restores fast -- first those held in the instance's
+    ``__dict__`` (one ``dict.update``), then the ``REAL_BLOCK`` outputs (one slice assignment),
+    then any other (a property of the subclass: ``setattr``).  Their values are immutable
+    (Real, Integer, Boolean, String), so a snapshot holds them by reference."""
+
+    def __init__(self, cls: type):
+        block = cls.REAL_BLOCK
+        names = [s.name for s in cls.VARIABLES]
+        descriptors = {n for n in names if n not in block and hasattr(cls, n)}
+        plain = tuple(n for n in names if n not in block and n not in descriptors)
+        others = tuple(n for n in names if n in descriptors)
+        self.plain, self.block, self.others = plain, tuple(block), others
+        self.names = plain + self.block + others
+        self._read = attrgetter(*self.names) if len(self.names) > 1 else None
+        self._n_plain, self._n_block = len(plain), len(block)
+
+    def read(self, slave) -> tuple:
+        if self._read is None:
+            return tuple(getattr(slave, n) for n in self.names)
+        return self._read(slave)
+
+    def write(self, slave, values: tuple) -> None:
+        a, b = self._n_plain, self._n_plain + self._n_block
+        slave.__dict__.update(zip(self.plain, values[:a]))
+        if b > a:
+            slave._real_block[:] = values[a:b]
+        for n, v in zip(self.others, values[b:]):
+            setattr(slave, n, v)
 
 
 class HsvSlave(Fmi2Slave):
@@ -424,45 +457,58 @@ class HsvSlave(Fmi2Slave):
         self._set("String", vrs, values)
 
     # ---------------------------------------------------------------- FMU state (G7)
-    def _get_fmu_state(self) -> dict:
-        return {
-            "fmu": type(self).__name__,
-            "format": STATE_FORMAT,
-            "phase": self._phase.value,
-            "init_pending": self._init_pending,
-            "outputs_stale": self._outputs_stale,
-            "clock": self._clock.to_dict(),
-            "variables": {s.name: to_jsonable(getattr(self, s.name)) for s in self.VARIABLES},
-            "internal": {a: to_jsonable(getattr(self, a)) for a in self.STATE_ATTRIBUTES},
-        }
+    def _state_plan(self) -> "_StatePlan":
+        plan = type(self).__dict__.get("_STATE_PLAN")
+        if plan is None:
+            plan = _StatePlan(type(self))
+            type(self)._STATE_PLAN = plan
+        return plan
 
-    def _set_fmu_state(self, state: dict) -> None:
+    def _get_fmu_state(self) -> Snapshot:
+        plan = self._state_plan()
+        c = self._clock
+        return Snapshot(type(self).__name__, STATE_FORMAT, self._phase, self._init_pending,
+                        self._outputs_stale, (c.t_end_s, c.steps, c.stop_time_s), plan.names,
+                        plan.read(self), self.STATE_ATTRIBUTES,
+                        tuple([deep_copy(getattr(self, a)) for a in self.STATE_ATTRIBUTES]))
+
+    def _set_fmu_state(self, state: Snapshot | dict) -> None:
         who = type(self).__name__
-        if state.get("fmu") != who or state.get("format") != STATE_FORMAT:
-            detail = state.get("error") or (f"a state of {state.get('fmu')!r} (format"
-                                            f" {state.get('format')!r})")
-            raise ValueError(f"{self.instance_name}: cannot restore {detail} into {who}"
-                             f" (format {STATE_FORMAT})")
-        for s in self.VARIABLES:
-            setattr(self, s.name, from_jsonable(state["variables"][s.name]))
-        for a in self.STATE_ATTRIBUTES:
-            setattr(self, a, from_jsonable(state["internal"][a]))
-        self._phase = Phase(state["phase"])
-        self._init_pending = bool(state["init_pending"])
-        self._outputs_stale = bool(state.get("outputs_stale", False))
-        if self._phase is Phase.STEP:
+        plan = self._state_plan()
+        if isinstance(state, dict):  # the serialized layout (fmi2DeSerializeFMUstate)
+            if state.get("fmu") != who or state.get("format") != STATE_FORMAT:
+                detail = state.get("error") or (f"a state of {state.get('fmu')!r} (format"
+                                                f" {state.get('format')!r})")
+                raise ValueError(f"{self.instance_name}: cannot restore {detail} into {who}"
+                                 f" (format {STATE_FORMAT})")
+            try:
+                state = Snapshot.from_dict(state, plan.names, self.STATE_ATTRIBUTES)
+            except KeyError as exc:
+                raise ValueError(f"{self.instance_name}: cannot restore into {who}: {exc.args[0]}") from None
+        if (not isinstance(state, Snapshot) or state.fmu != who or state.format != STATE_FORMAT
+                or state.names != plan.names or state.internal_names != self.STATE_ATTRIBUTES):
+            what = (f"a state of {state.fmu!r} (format {state.format!r})" if isinstance(state, Snapshot)
+                    else f"a {type(state).__name__}")
+            raise ValueError(f"{self.instance_name}: cannot restore {what} into {who} (format {STATE_FORMAT})")
+        plan.write(self, state.values)
+        for a, v in zip(self.STATE_ATTRIBUTES, state.internal):
+            setattr(self, a, deep_copy(v))
+        self._phase = phase = Phase(state.phase)  # a Phase member (a str: from the serialized layout)
+        self._init_pending = state.init_pending
+        self._outputs_stale = state.outputs_stale
+        if phase is _STEP:
             self._settable, self._real_setters = self._settable_after, self._real_setters_step
         else:
             self._settable, self._real_setters = self._settable_before, _NO_FAST_SETTERS
-        self._clock = StepClock.from_dict(state["clock"])
+        self._clock = StepClock(*state.clock)
         self.on_state_restored()
 
     # Called on the class.  A state made by _get_fmu_state is JSON-able by construction;
     # bytes that do not parse become a marker that _set_fmu_state refuses with the reason.
     @staticmethod
-    def _fmu_state_to_bytes(state: dict) -> bytes:
+    def _fmu_state_to_bytes(state: Snapshot) -> bytes:
         try:
-            return state_to_bytes(state)
+            return state_to_bytes(state.to_dict() if isinstance(state, Snapshot) else state)
         except Exception as exc:  # noqa: BLE001
             return state_to_bytes({"fmu": None, "error": f"an FMU state that could not be"
                                    f" serialized ({exc})"})

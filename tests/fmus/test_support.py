@@ -13,7 +13,8 @@ from hsv_components.errors import (DetachedShockError, EnvelopeError, InputLimit
 from hsv_fmu_support.model_description import patch
 from hsv_fmu_support.runtime import MANIFEST_NAME, package_hash, shared_package_mismatches
 from hsv_fmu_support.slave import StepClock
-from hsv_fmu_support.state import from_jsonable, state_from_bytes, state_to_bytes, to_jsonable
+from hsv_fmu_support.state import (Snapshot, deep_copy, from_jsonable, state_from_bytes, state_to_bytes,
+                                   to_jsonable)
 from hsv_fmu_support.stop_codes import stop_code
 from hsv_fmu_support.table import INPUTS, PARAMETERS, VarSpec, boolean, check_table, real
 from hsv_fmu_support.units import unit_for_name
@@ -73,6 +74,33 @@ def test_snapshots_are_deep_exact_and_json():
     assert from_jsonable(snap)["x"] is not from_jsonable(snap)["x"]  # fresh arrays each time
     with pytest.raises(TypeError, match="cannot snapshot a object"):
         to_jsonable({"bad": object()})
+
+
+def test_deep_copy_keeps_types_and_never_aliases():
+    x = np.array([1.0, 2.0])
+    inner = [1.0, [2.0, 3.0]]
+    state = {"x": x, "l": inner, "t": (0.1, 0.2), "tx": (x, 1.0), "d": {"a": [4.0]}, "n": None}
+    c = deep_copy(state)
+    assert c["t"] is state["t"]  # a tuple of scalars is immutable: shared
+    x[0], inner[1][0], state["d"]["a"][0] = 9.0, 9.0, 9.0
+    assert c["x"][0] == 1.0 and c["l"] == [1.0, [2.0, 3.0]] and c["d"] == {"a": [4.0]}
+    assert type(c["tx"]) is tuple and c["tx"][0] is not x and c["tx"][0][0] == 1.0
+    assert deep_copy(np.float64(2.5)) == 2.5 and deep_copy(np.int32(3)) == 3  # numpy scalars: immutable
+    with pytest.raises(TypeError, match="cannot snapshot a object"):
+        deep_copy({"bad": object()})
+
+
+def test_snapshot_serialized_layout_round_trip():
+    snap = Snapshot("Fmu", 1, "step", False, True, (1.5, 3, None), ("a", "b"), (1.0, "s"), ("_x",),
+                    (np.array([0.5, -0.0]),))
+    d = state_from_bytes(state_to_bytes(snap.to_dict()))
+    assert d["phase"] == "step" and d["variables"] == {"a": 1.0, "b": "s"}
+    back = Snapshot.from_dict(d, ("a", "b"), ("_x",))
+    assert (back.fmu, back.phase, back.clock, back.values) == ("Fmu", "step", (1.5, 3, None), (1.0, "s"))
+    assert back.outputs_stale is True and np.array_equal(back.internal[0], snap.internal[0])
+    assert math.copysign(1.0, back.internal[0][1]) == -1.0
+    with pytest.raises(KeyError, match=r"lacks \['c'\]"):
+        Snapshot.from_dict(d, ("a", "b", "c"), ("_x",))
 
 
 @pytest.mark.parametrize("t, h, match", [
