@@ -17,7 +17,9 @@ Step-size modes (``MasterOptions.mode``):
 
 * ``"fixed"``: constant communication step;
 * ``"variable"``: error control with rollback.  Each macro step H is taken once and as two
-  halves from the same saved states (``fmi2GetFMUstate``/``fmi2SetFMUstate`` of every FMU);
+  halves from the same saved states (``fmi2GetFMUstate``/``fmi2SetFMUstate`` of every FMU;
+  the single step only of the FMUs the monitored values depend on,
+  :meth:`Master.estimate_components`);
   the local error of the monitored coupling variables is the Richardson estimate
   (y_H - y_H/2)/(2^p - 1) with p = 1 (the zero-order hold), its weighted RMS norm over
   (atol + rtol |y|) decides acceptance (:mod:`orchestration.step_control`); an accepted step
@@ -537,10 +539,36 @@ class Master:
         self._defect_refs = [(self.instances[c.source], pos[c.source][c.source_var])
                              for n in self.order for c in self.connections if c.target == n]
         self._steps_in_order = [(self.instances[n], self._in_batch[n], self._in_plan[n]) for n in self.order]
+        # the full step of the Richardson estimate steps only the FMUs the monitored values
+        # depend on within the step (variable mode)
+        needed = set(self.estimate_components({i for i, _ in parsed_mon}))
+        self._estimate_steps = [e for e in self._steps_in_order if e[0].name in needed]
         for inst in self.instances.values():
             inst.no_set_state_prior = 0 if self.options.mode == "variable" else 1
         self.controller = StepController(self.options.step_control)
         self._mon_rtol, self._mon_atol = self._tolerances(list(mon), self._defect_names())
+
+    def estimate_components(self, owners: set[str]) -> list[str]:
+        """The components whose step the outputs of ``owners`` at the end of a macro step
+        depend on, in exchange order: with Jacobi exchange the owners themselves (every input
+        is an output of the start of the step); with Gauss--Seidel also, recursively, every
+        source that is stepped *before* a needed component (it hands over its output of the
+        end of the step); a source stepped after it hands over its output of the start,
+        whatever it does in the step.
+
+        The full step of the variable mode's Richardson estimate steps only these: its other
+        results are discarded by the restore, and the monitored values do not depend on
+        them.  In the project's loop (actuator, plant, controller; the plant's outputs
+        monitored) the controller is left out: 1 of the 3 controller steps and its restore
+        per accepted step, with the same results bit for bit."""
+        if self.options.exchange == "jacobi":
+            return [n for n in self.order if n in owners]
+        pos = {n: i for i, n in enumerate(self.order)}
+        needed = set(owners)
+        for n in reversed(self.order):
+            if n in needed:
+                needed.update(c.source for c in self.connections if c.target == n and pos[c.source] < pos[n])
+        return [n for n in self.order if n in needed]
 
     def _feeds_through(self, ref: str) -> bool:
         """Whether the output ``"instance.output"`` depends directly on an input of its FMU
@@ -726,13 +754,16 @@ class Master:
         return self.start_time_s + to_seconds(self.t_ticks)
 
     # -- one macro step ----------------------------------------------------------------------
-    def _macro_step(self, t_ticks: int, h_ticks: int) -> bool:
-        """Step every FMU from t over h with the chosen exchange; False if one discarded."""
+    def _macro_step(self, t_ticks: int, h_ticks: int, steps: list | None = None) -> bool:
+        """Step every FMU (or those of ``steps``, entries of ``_steps_in_order``) from t over h
+        with the chosen exchange; False if one discarded."""
         t_s = self.start_time_s + to_seconds(t_ticks)
         h_s = to_seconds(h_ticks)
+        if steps is None:
+            steps = self._steps_in_order
         if self.options.exchange == "jacobi":
             # every input from the outputs at the start of the step, then every FMU stepped
-            for inst, batch, plan in self._steps_in_order:
+            for inst, batch, plan in steps:
                 if batch is not None:
                     vals = batch.values
                     for src, pairs in plan:
@@ -740,13 +771,13 @@ class Master:
                         for i, j in pairs:
                             vals[j] = out[i]
             ok = True
-            for inst, batch, _ in self._steps_in_order:
+            for inst, batch, _ in steps:
                 if batch is not None:
                     inst.set_reals(batch)
                 ok = inst.do_step(t_s, h_s) and ok
             return ok
         set_inputs = self._set_inputs
-        for inst, batch, plan in self._steps_in_order:
+        for inst, batch, plan in steps:
             set_inputs(inst, batch, plan)
             if not inst.do_step(t_s, h_s):
                 return False
@@ -900,6 +931,9 @@ class Master:
         first_try = True
         t = self.t_ticks
         saved = self._save()
+        estimate = self._estimate_steps
+        stepped = {id(e[0]) for e in estimate}
+        saved_estimate = [(i, st) for i, st in saved if id(i) in stepped]
         try:
             while True:
                 half = step // 2
@@ -913,9 +947,9 @@ class Master:
                     self._restore(saved)
                     raise RunStopped(f"fmi2Discard at t={self.time_s():.9g} s in a one-tick step: "
                                      f"{self._discard_reason()}")
-                ok_full = self._macro_step(t, step)
+                ok_full = self._macro_step(t, step, estimate)
                 y_full = self._monitored_values() if ok_full else None
-                self._restore(saved)
+                self._restore(saved_estimate)
                 moved = False
                 if ok_full:
                     moved = True

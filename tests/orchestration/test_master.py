@@ -198,6 +198,43 @@ def test_a_rejected_step_restores_every_fmu_exactly(slave_fmus):
         r.terminate()
 
 
+@pytest.mark.parametrize("exchange, monitored, expected", [
+    ("gauss_seidel", (), ["lag"]),
+    ("gauss_seidel", ("gain.y",), ["lag", "gain"]),  # the gain takes the lag's end-of-step x
+    ("jacobi", (), ["lag"]),
+    ("jacobi", ("gain.y",), ["gain"]),  # every input from the start of the step
+])
+def test_the_estimate_steps_only_what_the_monitored_values_depend_on(slave_fmus, exchange, monitored,
+                                                                     expected):
+    m = make_master(slave_fmus, exchange=exchange, monitored=monitored)
+    try:
+        assert [e[0].name for e in m._estimate_steps] == expected
+    finally:
+        m.terminate()
+
+
+@pytest.mark.parametrize("exchange, monitored", [("gauss_seidel", ()), ("gauss_seidel", ("gain.y", "lag.x")),
+                                                 ("jacobi", ())])
+def test_the_reduced_estimate_gives_the_results_of_the_full_one_bit_for_bit(slave_fmus, exchange, monitored):
+    """Leaving out of the Richardson full step the FMUs the monitored values do not depend on
+    changes nothing: same steps, same rejections, same values (with an event and rejections)."""
+    out = []
+    for reduced in (True, False):
+        m = make_master(slave_fmus, exchange=exchange, monitored=monitored, h_initial_s=0.1, rtol=1e-6,
+                        atol=1e-6)
+        try:
+            if not reduced:
+                m._estimate_steps = list(m._steps_in_order)
+            t, y, steps = run_loop(m, events=((0.55, 1.0),), columns=("lag.x", "gain.y", "lag.steps"))
+            gain_in_estimate = any(e[0].name == "gain" for e in m._estimate_steps)
+            out.append((y, steps, m.stats.rejected_steps, m.stats.do_steps["gain"], gain_in_estimate))
+        finally:
+            m.terminate()
+    (y1, s1, r1, g1, e1), (y2, s2, r2, g2, _) = out
+    assert r1 > 0 and np.array_equal(y1, y2) and s1 == s2 and r1 == r2
+    assert e1 == bool(monitored) and (g1 == g2 if e1 else g1 < g2)
+
+
 def test_the_step_doubling_estimate_tracks_the_true_local_error(slave_fmus):
     """Richardson: full step minus two halves, over (2^1 - 1), is the local error of the halves
     to leading order.  On this loop the accepted steps therefore keep the global error below a
@@ -405,8 +442,10 @@ def test_fmu_time_is_booked_per_fmu_and_the_rest_to_the_master(slave_fmus):
         parts = st.fmu_times_s[name]
         assert parts["do_step_s"] > 0.0 and parts["state_s"] > 0.0 and parts["get_set_s"] > 0.0
         assert st.time_in_fmus_s[name] == pytest.approx(sum(parts.values()), rel=1e-12)
-        # every accepted or rejected step costs three macro steps (full, two halves)
-        assert st.do_steps[name] == 3 * (st.accepted_steps + st.rejected_steps)
+    # every accepted or rejected step costs three steps of the lag (full, two halves), and two
+    # of the gain: the monitored lag.x does not depend on the gain's step within the step
+    assert st.do_steps["lag"] == 3 * (st.accepted_steps + st.rejected_steps)
+    assert st.do_steps["gain"] == 2 * (st.accepted_steps + st.rejected_steps)
     assert 0.0 < st.master_time_s < st.wall_time_s
     assert st.to_dict()["master_time_fraction"] == pytest.approx(st.master_time_s / st.wall_time_s)
 
