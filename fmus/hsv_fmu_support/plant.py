@@ -244,8 +244,13 @@ def vehicle_parameters(json_text: str, flexible: bool,
 
 #: the plant's ``integrator`` parameter: fixed-substep RK4, or error-controlled Dormand-Prince 5(4)
 INTEGRATOR_RK4, INTEGRATOR_DOPRI54 = 0, 1
-#: ``integrator_rtol``'s default (the tolerance when the host gives none)
-DEFAULT_INTEGRATOR_RTOL = 1e-8
+#: ``integrator_rtol``'s default (the tolerance when the host gives none).  Why 1e-6: the
+#: plant's integration error must sit far below what the co-simulation's coupling makes.
+#: Measured (2026-12-16): on the thesis's Mach tracking (2200 s, variable-step master) the
+#: results at 1e-6 and at 1e-8 differ by at most 1.8e-9 rad in alpha and 8e-10 in Mach, five
+#: orders below the accuracy targets against the monolithic reference (0.02 deg = 3.5e-4 rad,
+#: 1e-3); on 1 s of a perturbed trim, 1e-6 needs 812 derivative evaluations, 1e-8 1,712.
+DEFAULT_INTEGRATOR_RTOL = 1e-6
 
 
 class PlantSlave(HsvSlave):

@@ -258,12 +258,14 @@ def test_the_error_controlled_integrator_tracks_rk4_takes_the_hosts_tolerance_an
 
     fine = run(0, 0.0005)
     scale = np.maximum(np.abs(fine), 1e-3)
-    tight = np.max(np.abs(run(1, 0.05) - fine) / scale)
+    tight = np.max(np.abs(run(1, 0.05, tolerance=1e-8) - fine) / scale)
+    default = np.max(np.abs(run(1, 0.05) - fine) / scale)  # integrator_rtol 1e-6
     loose = np.max(np.abs(run(1, 0.05, tolerance=1e-5) - fine) / scale)
-    assert tight < 1e-7 and tight < loose < 1e-4  # measured 2.8e-9 and, at 1e-6, 3.3e-7
+    assert tight < 1e-7 and tight < default < loose < 1e-4  # measured 2.8e-9, 2.1e-7 and, at 1e-5, above
+    assert default < 1e-6
     cdm_fine = run(0, 0.0005, fmu=CDM_PLANT)
     cdm = np.max(np.abs(run(1, 0.05, fmu=CDM_PLANT) - cdm_fine) / np.maximum(np.abs(cdm_fine), 1e-3))
-    assert cdm < 1e-7
+    assert cdm < 1e-6
     p = open_fmu(PLANT)
     p.fmu.setupExperiment(startTime=0.0)
     p.set(integrator=2)

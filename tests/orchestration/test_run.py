@@ -48,11 +48,13 @@ def test_trim_hold_through_three_fmus(tmp_path, fmu_dir):
 def test_trim_hold_starts_without_a_transient_with_the_trim_offset(tmp_path, fmu_dir):
     """The thesis's law (limit_aware = false): the initial links give the actuators and the
     controller the plant's trim inputs; with ``trim_offset`` the first commands are the trim
-    inputs and the trim holds (to the unstable short period's growth of round-off); without it
-    the CDM's model error moves phi by ~0.15."""
+    inputs and the trim holds (to the unstable short period's growth of the plant's integration
+    error: the plant runs at rtol 1e-8 here, not its default 1e-6, to see it); without it the
+    CDM's model error moves phi by ~0.15."""
     moved = {}
     for on in ("true", "false"):
         sc = _scenario(tmp_path, {"stop_time_s = 60.0": "stop_time_s = 5.0",
+                                  "init_mach = 8.89\n": "init_mach = 8.89\nintegrator_rtol = 1e-8\n",
                                   "variant = 0\n": f"variant = 0\nlimit_aware = false\ntrim_offset = {on}\n"})
         res = run_scenario(sc, tmp_path / f"out_{on}", fmu_dir=fmu_dir, progress=False)
         assert res.completed, res.stop_reason
@@ -104,15 +106,15 @@ def test_a_failed_initialization_is_recorded_as_such(tmp_path, fmu_dir):
 def test_the_limit_aware_trim_hold_is_on_its_manifold(tmp_path, fmu_dir):
     """The shipped trim_hold (the limit-aware law, the default): the observer started on the
     trim makes the law's references the truth model's trim, so alpha - alpha_r and Q - Q_r are
-    zero to the plant integrator's tolerance (measured 1.0e-8 deg with the default Dormand-Prince
-    5(4) at rtol 1e-8; 1e-11 deg with RK4) and the commands are the trim inputs (issue 10:
-    <= 0.02 deg, deg/s)."""
+    zero to the plant integrator's tolerance (measured over 60 s with the default Dormand-Prince
+    5(4) at rtol 1e-6: 9.7e-7 deg and 1.2e-6 deg/s, phi 3.3e-7; at rtol 1e-8, 1.0e-8 deg;
+    1e-11 deg with RK4) and the commands are the trim inputs (issue 10: <= 0.02 deg, deg/s)."""
     sc = _scenario(tmp_path, {"stop_time_s = 60.0": "stop_time_s = 10.0"})
     res = run_scenario(sc, tmp_path / "out", fmu_dir=fmu_dir, progress=False)
     assert res.completed, res.stop_reason
     d, meta = load_results(tmp_path / "out")
     deg = np.pi / 180.0
-    assert np.max(np.abs(d["plant.alpha_rad"] - d["controller.alpha_ref_rad"])) < 1e-6 * deg
-    assert np.max(np.abs(d["plant.pitch_rate_rad_s"] - d["controller.q_ref_rad_s"])) < 1e-6 * deg
-    assert np.max(np.abs(d["actuator.fuel_air_ratio"] - d["actuator.fuel_air_ratio"][0])) < 1e-7
+    assert np.max(np.abs(d["plant.alpha_rad"] - d["controller.alpha_ref_rad"])) < 1e-5 * deg
+    assert np.max(np.abs(d["plant.pitch_rate_rad_s"] - d["controller.q_ref_rad_s"])) < 1e-5 * deg
+    assert np.max(np.abs(d["actuator.fuel_air_ratio"] - d["actuator.fuel_air_ratio"][0])) < 1e-6
     assert meta["limits"]["controller"]["active"] == {}
