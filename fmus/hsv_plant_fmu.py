@@ -71,7 +71,8 @@ class HsvTruthModelPlant(PlantSlave):
         return self._model.advance(x, u, h_s, self.internal_step_max_s)
 
     def advance_adaptive(self, x, u, h_s, rtol, h_try_s):
-        return self._model.advance_adaptive(x, u, h_s, rtol=rtol, h_try_s=h_try_s)[:2]
+        x_new, h_next, (_, _, evaluations) = self._model.advance_adaptive(x, u, h_s, rtol=rtol, h_try_s=h_try_s)
+        return x_new, h_next, evaluations
 
     def evaluate(self, x, u):
         ld = self._model.loads(x, u)

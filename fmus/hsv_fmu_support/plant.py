@@ -32,6 +32,7 @@ import sys
 import numpy as np
 
 from hsv_components.errors import OutOfDomainError
+from hsv_components.integrators import substeps
 from hsv_components.params import DISPERSION_MULTIPLIERS, VehicleParameters, default_parameters
 from hsv_components.state import STATE_NAMES, StateIndex
 from hsv_components.units import FT
@@ -157,6 +158,9 @@ def plant_variables(model_kind: str, choking: VarSpec | None,
                 min=0, max=6),
         string("stop_reason", "output", "empty, or the error text of the refused doStep: the"
                " quantity, its value and the allowed range"),
+        integer("derivative_evaluations", "output", "evaluations of the model's derivative by the"
+                " integrator since initialization, on the path of accepted doSteps (part of the"
+                " FMU state: a step undone by fmi2SetFMUstate is not counted)", min=0),
         real("trim_elevator_rad", "output", "elevator of the initial trim [rad] (init_mode 0;"
              " init_mode 1: the elevator_rad input at initialization), to start the actuator"
              " and the controller without a transient", min=de_lo, max=de_hi,
@@ -309,15 +313,17 @@ class PlantSlave(HsvSlave):
         the parameter ``integrator_rtol``."""
         return self._setup_rtol if self._setup_rtol is not None else float(self.integrator_rtol)
 
-    def _advance(self, x: np.ndarray, u: tuple[float, float], h_s: float) -> np.ndarray:
-        """One communication step with the chosen integrator (its step memory kept)."""
+    def _advance(self, x: np.ndarray, u: tuple[float, float], h_s: float) -> tuple[np.ndarray, int]:
+        """One communication step with the chosen integrator (its step memory kept): the new
+        state and the derivative evaluations it took."""
         if self.integrator == INTEGRATOR_DOPRI54:
-            x_new, self._h_next = self.advance_adaptive(x, u, h_s, self.rtol, self._h_next)
-            return x_new
-        return self.advance(x, u, h_s)
+            x_new, self._h_next, evaluations = self.advance_adaptive(x, u, h_s, self.rtol, self._h_next)
+            return x_new, evaluations
+        return self.advance(x, u, h_s), 4 * substeps(h_s, self.internal_step_max_s)
 
     def advance_adaptive(self, x, u, h_s, rtol, h_try_s):
-        """(state, next step to try) by the error-controlled integrator (raises OutOfDomainError)."""
+        """(state, next step to try, derivative evaluations) by the error-controlled integrator
+        (raises OutOfDomainError)."""
         raise NotImplementedError
 
     def initialize(self) -> None:
@@ -330,6 +336,7 @@ class PlantSlave(HsvSlave):
                              f" ({'fmi2SetupExperiment' if self._setup_rtol is not None else 'integrator_rtol'})"
                              " is outside the allowed range [1e-14, 0.01]")
         self._h_next = 0.0
+        self.derivative_evaluations = 0
         h_max = self.internal_step_max_s
         if not (0.0 < h_max <= INTERNAL_STEP_MAX_LIMIT_S):
             raise ValueError(f"{self.instance_name}: internal_step_max_s={h_max!r} outside the"
@@ -369,7 +376,7 @@ class PlantSlave(HsvSlave):
         u = (self.elevator_rad, self.fuel_air_ratio)
         h_memory = self._h_next
         try:
-            x = self._advance(self._x, u, step_size)
+            x, evaluations = self._advance(self._x, u, step_size)
             loads = self.evaluate(x, u)
         except OutOfDomainError as exc:
             self._h_next = h_memory  # a refused step leaves the state, memory included, as it was
@@ -381,6 +388,7 @@ class PlantSlave(HsvSlave):
             return False
         self._x = x
         self._u_held = u
+        self.derivative_evaluations += evaluations
         self._write_outputs(x, loads)
         if self.stop_code:
             self._set_stop(0, "")

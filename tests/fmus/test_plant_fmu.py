@@ -273,3 +273,29 @@ def test_the_error_controlled_integrator_tracks_rk4_takes_the_hosts_tolerance_an
     with pytest.raises(FMICallException):
         p.fmu.exitInitializationMode()
     assert "integrator=2 is not allowed" in p.text()
+
+
+def test_derivative_evaluations_count_the_integrators_work_along_accepted_steps(open_fmu):
+    """RK4: 4 per substep (h = 0.01 s with internal_step_max_s 2.5 ms: 4 substeps, 16); the
+    error-controlled integrator: at least 7 per internal step, and a restored state restores
+    the count (a rolled-back step is not counted)."""
+    counts = {}
+    for integrator in (0, 1):
+        p = open_fmu(PLANT)
+        p.fmu.setupExperiment(startTime=0.0)
+        p.set(integrator=integrator)
+        p.fmu.enterInitializationMode()
+        p.fmu.exitInitializationMode()
+        assert p.get("derivative_evaluations") == 0
+        p.step(0.01)
+        state, t_saved, first = p.fmu.getFMUstate(), p.t, p.get("derivative_evaluations")
+        p.step(0.01)
+        second = p.get("derivative_evaluations")
+        p.fmu.setFMUstate(state)
+        p.t = t_saved
+        assert p.get("derivative_evaluations") == first
+        p.step(0.01)
+        assert p.get("derivative_evaluations") == second
+        counts[integrator] = (first, second)
+    assert counts[0] == (16, 32)
+    assert counts[1][0] >= 7 and counts[1][1] > counts[1][0]
