@@ -1,19 +1,29 @@
-"""The co-simulation master on the thesis's Mach-tracking scenario, against the monolithic reference.
+"""The co-simulation master on the thesis's Mach-tracking scenario, against the monolithic reference
+(issue 13's targets), all in one run of this script.
 
-Measures, in one process and one run of this script:
-
-1. the reference: :func:`hsv_components.reference.simulate` of
-   :func:`~hsv_components.reference.thesis_mach_tracking` (one ODE, DOP853 at rtol 1e-9);
-2. the variable-step master on ``scenarios/thesis_mach_tracking.toml`` with its default
-   tolerances: max |dM|, |dgamma| [deg] and |dalpha| [deg] against the reference on the
-   co-simulation's output grid (targets 1e-3, 0.01 deg, 0.02 deg), communication steps
-   (accepted, rejected), wall time, real-time factor (simulated time / wall time, of the
-   stepping loop and of the whole run with FMU loading and result writing) and the master's own
-   share of the loop's wall time (everything not inside an FMI call);
-3. the fixed-step master (same scenario, ``mode = "fixed"``) at a few steps, coarse to fine,
-   until one reaches the variable-step master's accuracy (all three deviations at most the
-   variable-step ones): its steps and wall time against the variable-step master's;
-4. a rerun of the variable-step master: bit-identical results (every column, every row).
+1. The reference: :func:`hsv_components.reference.simulate` of
+   :func:`~hsv_components.reference.thesis_mach_tracking` at its tight default tolerance.
+2. Side by side, ``scenarios/thesis_mach_tracking.toml`` run
+   * **as shipped** (the default mode, ``variable``: Richardson step doubling with rollback,
+     the plant on its default error-controlled integrator);
+   * **baseline**: the same with the plant on the fixed-substep RK4 it used before
+     (``integrator = 0``: the issue's "today's plant integrator and today's default mode");
+   * ``variable_no_rollback`` (the coupling-defect mode);
+   * **fixed** steps, coarse to fine (``--fixed-steps``), until one meets the targets: the
+     fastest fixed step that meets them.
+   For each: steps, max |dM|, |dgamma| [deg], |dalpha| [deg] against the reference on the
+   co-simulation's output grid (targets 1e-3, 0.01 deg, 0.02 deg), loop wall time and
+   real-time factor, the time per FMU (doStep, state save/restore, get/set), the master's own
+   time, and the plant's derivative evaluations per simulated second (its
+   ``derivative_evaluations`` output, the accepted path; the variable mode integrates every
+   interval once more in its full step).
+3. The targets: the shipped run at >= 300x real time (loop); its loop >= 2.5x faster than the
+   fastest fixed step that meets the targets; the speed-up against the baseline.
+4. The physical limit: the monolithic reference (one ODE) at looser tolerances, the cheapest
+   that is as accurate as the shipped co-simulation (all three deviations at most its ones):
+   its right-hand-side evaluations per simulated second (each one truth-model derivative and
+   one controller call) against what the co-simulation spends.
+5. A rerun of the shipped scenario: bit-identical results (every column, every row).
 
 The scenario is 2200 s of flight; ``--stop-time S`` runs the first S seconds instead (the
 reference is then cut to the same prefix; commands after S are dropped from the scenario).
@@ -27,22 +37,13 @@ shift of the law's input coordinates (commands + d, measured phi - d_phi, the la
 d solved at the trim by fixed-point iteration) and a washout of the offset (tau 20 s) -- on the
 trim hold and on the thesis's Mach tracking (settling, end-of-phase errors, limit occupancy).
 
-Measured on the project's 2-core VM (shared, so wall times vary by +-30 %), whole scenario,
-one run (2026-12-13):
+The figures are in the project's notes and in README.md ("Co-simulation"); the machine is a
+shared 2-core VM, so only ratios measured in one run of this script are compared.  A default
+run takes about 6 minutes.
 
-* variable step (rtol 1e-5, atol 1e-6): 23580 accepted + 23 rejected steps; |dM| 1.44e-5,
-  |dgamma| 1.37e-4 deg, |dalpha| 3.53e-3 deg (targets met); loop 20.8 s = 106x real time,
-  master's own time 7.8 %; rerun bit-identical;
-* fixed step: h = 0.01 s is the largest that meets the targets (220,000 steps, 9.3x the
-  variable-step attempts, |dalpha| 1.55e-2 deg, loop 19.6 s); h = 0.0025 s just misses the
-  variable-step alpha (3.6e-3 deg), h = 0.00125 s reaches it with 1,760,000 steps (75x), loop
-  125 s (17.6x real time), master's own time 11 %.
-
-A default run takes about 7 minutes.
-
-Run: ``python benchmarks/bench_master.py [--stop-time 200] [--fixed-steps 0.02,0.01,0.005]
-[--json OUT.json]`` or ``python benchmarks/bench_master.py
---trim-study``.  Progress goes to stderr, the summary to stdout.
+Run: ``python benchmarks/bench_master.py [--stop-time 200] [--fixed-steps 0.05,0.04,0.03,0.02,0.01]
+[--json OUT.json]`` or ``python benchmarks/bench_master.py --trim-study``.  Progress goes to
+stderr, the summary to stdout.
 """
 from __future__ import annotations
 
@@ -64,12 +65,20 @@ sys.path.insert(0, str(ROOT))
 from hsv_components import reference as ref  # noqa: E402
 from hsv_components.state import StateIndex  # noqa: E402
 from hsv_components.units import DEG  # noqa: E402
+from orchestration.campaign import document_to_toml  # noqa: E402
 from orchestration.results import load_results  # noqa: E402
 from orchestration.run import run_scenario  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "thesis_mach_tracking.toml"
 TARGETS = {"max_abs_mach": 1e-3, "max_abs_gamma_deg": 0.01, "max_abs_alpha_deg": 0.02}
-DEFAULT_FIXED_STEPS = (0.02, 0.01, 0.005, 0.0025, 0.00125)
+DEFAULT_FIXED_STEPS = (0.05, 0.04, 0.03, 0.025, 0.02, 0.01, 0.005)
+#: the issue's targets for the shipped run: real-time factor of the loop, and its speed-up over
+#: the fastest fixed step that meets TARGETS
+REAL_TIME_TARGET = 300.0
+FIXED_RATIO_TARGET = 2.5
+#: tolerances of the monolithic integrators tried for the physical limit, loose to tight
+LIMIT_RTOLS = (1e-4, 1e-5, 1e-6, 1e-7)
+LIMIT_METHODS = ("RK45", "DOP853")
 
 
 def log(msg: str) -> None:
@@ -78,48 +87,20 @@ def log(msg: str) -> None:
 
 # ---------------------------------------------------------------------------------------
 # scenario variants (a minimal TOML writer for the scenario's own shapes)
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} as TOML here")
-
-
-def _toml_dumps(data: dict, prefix: str = "") -> str:
-    lines, tables = [], []
-    for k, v in data.items():
-        if isinstance(v, dict):
-            tables.append((k, v))
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            tables.append((k, v))
-        else:
-            lines.append(f"{k} = {_toml_value(v)}")
-    out = "\n".join(lines) + ("\n" if lines else "")
-    for k, v in tables:
-        name = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out += f"\n[{name}]\n" + _toml_dumps(v, name + ".")
-        else:
-            for item in v:
-                out += f"\n[[{name}]]\n" + _toml_dumps(item, name + ".")
-    return out
-
-
-def scenario_variant(folder: Path, name: str, stop_time_s: float | None, **master) -> Path:
-    """``thesis_mach_tracking.toml`` with another stop time (events after it dropped) and other
-    ``[master]`` settings, written to ``folder/name.toml``."""
+def scenario_variant(folder: Path, name: str, stop_time_s: float | None, plant: dict | None = None,
+                     **master) -> Path:
+    """``thesis_mach_tracking.toml`` with another stop time (events after it dropped), other
+    ``[master]`` settings and plant parameters, and the plant's ``derivative_evaluations``
+    recorded, written to ``folder/name.toml``."""
     data = tomllib.loads(SCENARIO.read_text())
     if stop_time_s is not None:
         data["scenario"]["stop_time_s"] = float(stop_time_s)
         data["events"] = [e for e in data.get("events", []) if e["time_s"] <= stop_time_s]
     data["master"].update(master)
+    data["components"]["plant"].setdefault("parameters", {}).update(plant or {})
+    data["outputs"]["variables"].append("plant.derivative_evaluations")
     path = folder / f"{name}.toml"
-    path.write_text(_toml_dumps(data))
+    path.write_text(document_to_toml(data, f"bench_master.py variant {name!r} of {SCENARIO.name}"))
     return path
 
 
@@ -162,6 +143,10 @@ def one_run(scenario: Path, out_dir: Path, fmu_dir: Path, reference) -> dict:
         "do_steps": st["do_steps"], "fmi_calls": st["fmi_calls"],
     }
     rec.update(deviations(out_dir, reference))
+    data, _ = load_results(out_dir)
+    evals = float(data["plant.derivative_evaluations"][-1])
+    rec["plant_derivative_evaluations"] = evals
+    rec["plant_evaluations_per_simulated_s"] = evals / sim_s if sim_s else None
     return rec
 
 
@@ -171,7 +156,8 @@ def _summary(label: str, r: dict) -> str:
             f"|dgamma| {r['max_abs_gamma_deg']:.2e} deg, |dalpha| {r['max_abs_alpha_deg']:.2e} deg; "
             f"loop {r['loop_wall_s']:.1f} s ({r['real_time_factor_loop']:.1f}x real time), whole run "
             f"{r['total_wall_s']:.1f} s ({r['real_time_factor_total']:.1f}x); master's own time "
-            f"{100 * r['master_time_fraction']:.1f} % of the loop"
+            f"{100 * r['master_time_fraction']:.1f} % of the loop; plant "
+            f"{r['plant_evaluations_per_simulated_s']:.0f} derivative evaluations per simulated s"
             + ("" if r["completed"] else f"; STOPPED: {r['stop_reason']}"))
 
 
@@ -361,7 +347,7 @@ def main(argv=None) -> int:
                     "prefix_only": stop < ref.THESIS_STOP_S, "targets": TARGETS,
                     "work_dir": str(work)}
 
-    log(f"[1/5] building the FMUs into {fmu_dir} (cached)")
+    log(f"[1/6] building the FMUs into {fmu_dir} (cached)")
     _build_fmus(fmu_dir)
     if args.trim_study:
         record = trim_study(fmu_dir, work)
@@ -370,75 +356,137 @@ def main(argv=None) -> int:
             Path(args.json).write_text(json.dumps(record, indent=2, default=float))
         return 0
 
-    log(f"[2/5] reference: hsv_components.reference.simulate(thesis_mach_tracking()), first {stop:g} s")
+    log(f"[2/6] reference: hsv_components.reference.simulate(thesis_mach_tracking()), first {stop:g} s")
     case = ref.thesis_mach_tracking()
     if stop < case.stop_time_s:
         case = dataclasses.replace(case, stop_time_s=stop)
     t0 = time.perf_counter()
     reference = ref.simulate(case)
     record["reference"] = {"wall_s": time.perf_counter() - t0, "stop_reason": reference.stop_reason,
+                           "method": reference.method, "rtol": case.rtol,
                            "rhs_evaluations": reference.rhs_evaluations}
     log(f"      {record['reference']['wall_s']:.1f} s, {reference.stop_reason}")
 
-    log("[3/5] variable-step master (the scenario's default tolerances)")
-    var_sc = scenario_variant(work, "variable", stop)
-    var = one_run(var_sc, work / "variable", fmu_dir, reference)
-    record["variable"] = var
-    log("      " + _summary("variable", var))
-    record["variable_meets_targets"] = {k: var[k] <= v for k, v in TARGETS.items()}
-
-    log("[4/5] fixed-step master, coarse to fine, until it is as accurate as the variable-step one")
+    runs = {}
+    log("[3/6] the scenario as shipped, the baseline (plant on RK4), variable_no_rollback")
+    shipped_sc = scenario_variant(work, "shipped", stop)
+    for label, sc in (("shipped", shipped_sc),
+                      ("baseline_rk4_plant", scenario_variant(work, "baseline_rk4_plant", stop, plant={"integrator": 0})),
+                      ("variable_no_rollback", scenario_variant(work, "variable_no_rollback", stop,
+                                                                mode="variable_no_rollback"))):
+        runs[label] = one_run(sc, work / label, fmu_dir, reference)
+        log("      " + _summary(label, runs[label]))
+    record["runs"] = runs
+    shipped = runs["shipped"]
     keys = tuple(TARGETS)
+
+    log("[4/6] fixed steps, coarse to fine, until one meets the targets")
     record["fixed"] = []
-    match = None
+    fastest_fixed = None
     for h in (float(x) for x in args.fixed_steps.split(",") if x.strip()):
         sc = scenario_variant(work, f"fixed_{h:g}", stop, mode="fixed", fixed_step_s=h)
         r = one_run(sc, work / f"fixed_{h:g}", fmu_dir, reference)
         r["fixed_step_s"] = h
-        r["as_accurate_as_variable"] = all(r[k] <= var[k] for k in keys)
+        r["meets_targets"] = r["completed"] and all(r[k] <= v for k, v in TARGETS.items())
         record["fixed"].append(r)
-        log("      " + _summary(f"fixed h={h:g} s", r))
-        if r["as_accurate_as_variable"]:
-            match = r
+        log("      " + _summary(f"fixed h={h:g} s", r) + ("  (meets the targets)" if r["meets_targets"] else ""))
+        if r["meets_targets"]:
+            fastest_fixed = r
             break
-    if match is not None:
-        record["comparison"] = {
-            "fixed_step_s": match["fixed_step_s"],
-            "steps_variable": var["accepted_steps"] + var["rejected_steps"],
-            "steps_fixed": match["accepted_steps"],
-            "step_ratio_fixed_over_variable": match["accepted_steps"] / (var["accepted_steps"] + var["rejected_steps"]),
-            "loop_wall_variable_s": var["loop_wall_s"], "loop_wall_fixed_s": match["loop_wall_s"],
-        }
-    else:
-        record["comparison"] = None
+
+    meets = {label: r["completed"] and all(r[k] <= v for k, v in TARGETS.items()) for label, r in runs.items()}
+    record["targets"] = {
+        "meets_accuracy": meets,
+        "real_time_factor_loop": shipped["real_time_factor_loop"],
+        "real_time_target_met": shipped["real_time_factor_loop"] >= REAL_TIME_TARGET,
+        "speedup_over_baseline": runs["baseline_rk4_plant"]["loop_wall_s"] / shipped["loop_wall_s"],
+        "fastest_fixed_step_s": fastest_fixed["fixed_step_s"] if fastest_fixed else None,
+        "speedup_over_fastest_fixed": (fastest_fixed["loop_wall_s"] / shipped["loop_wall_s"]
+                                       if fastest_fixed else None),
+    }
+    record["targets"]["fixed_ratio_target_met"] = (record["targets"]["speedup_over_fastest_fixed"] or 0.0) >= FIXED_RATIO_TARGET
+
+    log("[5/6] the physical limit: the monolithic reference at looser tolerances")
+    record["limit"] = []
+    cheapest = None
+    for method in LIMIT_METHODS:
+        for rtol in LIMIT_RTOLS:
+            c = dataclasses.replace(case, rtol=rtol, atol_scale=rtol)
+            t0 = time.perf_counter()
+            res = ref.simulate(c, method=method)
+            d = _reference_deviation(res, reference)
+            r = {"method": method, "rtol": rtol, "wall_s": time.perf_counter() - t0,
+                 "completed": res.completed, "rhs_evaluations": res.rhs_evaluations,
+                 "rhs_evaluations_per_simulated_s": res.rhs_evaluations / stop, **d}
+            r["as_accurate_as_shipped"] = res.completed and all(r[k] <= shipped[k] for k in keys)
+            record["limit"].append(r)
+            log(f"      {method} rtol {rtol:g}: {r['rhs_evaluations_per_simulated_s']:.0f} evaluations per "
+                f"simulated s, |dM| {r['max_abs_mach']:.1e}, |dgamma| {r['max_abs_gamma_deg']:.1e} deg, |dalpha| "
+                f"{r['max_abs_alpha_deg']:.1e} deg" + ("  (as accurate as the co-simulation)"
+                                                    if r["as_accurate_as_shipped"] else ""))
+            if r["as_accurate_as_shipped"]:
+                if cheapest is None or r["rhs_evaluations"] < cheapest["rhs_evaluations"]:
+                    cheapest = r
+                break  # tighter tolerances of this method cost more
+    record["limit_cheapest"] = cheapest
 
     if args.no_rerun:
-        log("[5/5] rerun skipped")
+        log("[6/6] rerun skipped")
     else:
-        log("[5/5] rerun of the variable-step master: bit-identical?")
-        rerun = one_run(var_sc, work / "variable_rerun", fmu_dir, reference)
-        record["rerun_bit_identical"] = same_results(work / "variable", work / "variable_rerun")
+        log("[6/6] rerun of the shipped scenario: bit-identical?")
+        rerun = one_run(shipped_sc, work / "shipped_rerun", fmu_dir, reference)
+        record["rerun_bit_identical"] = same_results(work / "shipped", work / "shipped_rerun")
         record["rerun_loop_wall_s"] = rerun["loop_wall_s"]
         log(f"      {record['rerun_bit_identical']}")
 
     print(json.dumps(record, indent=2, default=float))
     print()
     print(f"thesis_mach_tracking, first {stop:g} s{' (prefix)' if record['prefix_only'] else ''}")
-    print("  " + _summary("variable", var))
+    for label, r in runs.items():
+        print("  " + _summary(label, r))
+        print("    " + _fmu_breakdown(r))
     for r in record["fixed"]:
         print("  " + _summary(f"fixed h={r['fixed_step_s']:g} s", r))
-    c = record["comparison"]
-    if c:
-        print(f"  same accuracy: fixed h={c['fixed_step_s']:g} s needs {c['steps_fixed']} steps vs "
-              f"{c['steps_variable']} variable-step attempts ({c['step_ratio_fixed_over_variable']:.1f}x); loop "
-              f"wall {c['loop_wall_fixed_s']:.1f} s vs {c['loop_wall_variable_s']:.1f} s")
+    tg = record["targets"]
+    print(f"  shipped: {tg['real_time_factor_loop']:.0f}x real time (target {REAL_TIME_TARGET:g}x: "
+          f"{'met' if tg['real_time_target_met'] else 'NOT met'}); {tg['speedup_over_baseline']:.2f}x faster than "
+          "the baseline (plant on RK4)")
+    if tg["fastest_fixed_step_s"] is not None:
+        print(f"  fastest fixed step that meets the targets: h = {tg['fastest_fixed_step_s']:g} s; the shipped run is "
+              f"{tg['speedup_over_fastest_fixed']:.2f}x faster (target {FIXED_RATIO_TARGET:g}x: "
+              f"{'met' if tg['fixed_ratio_target_met'] else 'NOT met'})")
     else:
-        print("  no fixed step tried reached the variable-step accuracy")
+        print("  no fixed step tried met the targets")
+    if cheapest:
+        co = shipped["plant_evaluations_per_simulated_s"]
+        print(f"  physical limit: the monolithic {cheapest['method']} at rtol {cheapest['rtol']:g} is as accurate "
+              f"with {cheapest['rhs_evaluations_per_simulated_s']:.0f} evaluations per simulated s; the co-simulation's "
+              f"plant spends {co:.0f} on its accepted path (about {2 * co:.0f} with the full steps of the estimate)")
     if "rerun_bit_identical" in record:
         print(f"  rerun bit-identical: {record['rerun_bit_identical']}")
     if args.json:
         Path(args.json).write_text(json.dumps(record, indent=2, default=float))
     return 0
+
+
+def _fmu_breakdown(r: dict) -> str:
+    """Where the loop's time went: per FMU doStep / state / get-set, the master, the callbacks."""
+    parts = [f"{n} {v['do_step_s']:.2f} + {v['state_s']:.2f} + {v['get_set_s']:.2f} s"
+             for n, v in r["fmu_times_s"].items()]
+    return ("time (doStep + state save/restore + get/set): " + "; ".join(parts)
+            + f"; master {r['master_time_s']:.2f} s (callbacks {r['callback_time_s']:.2f} s)")
+
+
+def _reference_deviation(res, reference) -> dict:
+    """Largest |dM|, |dgamma| [deg], |dalpha| [deg] of a reference run against the tight one,
+    on the tight one's grid."""
+    t = reference.t
+    return {
+        "max_abs_mach": float(np.max(np.abs(np.interp(t, res.t, res.mach) - reference.mach))),
+        "max_abs_gamma_deg": float(np.max(np.abs(np.interp(t, res.t, res.gamma_rad) - reference.gamma_rad))) / DEG,
+        "max_abs_alpha_deg": float(np.max(np.abs(np.interp(t, res.t, res.z[:, StateIndex.ALPHA])
+                                                 - reference.z[:, StateIndex.ALPHA]))) / DEG,
+    }
 
 
 if __name__ == "__main__":
