@@ -77,7 +77,7 @@ DEFAULT_FIXED_STEPS = (0.05, 0.04, 0.03, 0.025, 0.02, 0.01, 0.005)
 REAL_TIME_TARGET = 300.0
 FIXED_RATIO_TARGET = 2.5
 #: tolerances of the monolithic integrators tried for the physical limit, loose to tight
-LIMIT_RTOLS = (1e-4, 1e-5, 1e-6, 1e-7)
+LIMIT_RTOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
 LIMIT_METHODS = ("RK45", "DOP853")
 
 

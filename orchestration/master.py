@@ -543,6 +543,9 @@ class Master:
         # depend on within the step (variable mode)
         needed = set(self.estimate_components({i for i, _ in parsed_mon}))
         self._estimate_steps = [e for e in self._steps_in_order if e[0].name in needed]
+        shared = set(self.shared_first_half(needed))
+        self._shared_first_half = frozenset(id(self.instances[n]) for n in shared)
+        self._halves_first = [e for e in self._steps_in_order if e[0].name not in shared]
         for inst in self.instances.values():
             inst.no_set_state_prior = 0 if self.options.mode == "variable" else 1
         self.controller = StepController(self.options.step_control)
@@ -569,6 +572,54 @@ class Master:
             if n in needed:
                 needed.update(c.source for c in self.connections if c.target == n and pos[c.source] < pos[n])
         return [n for n in self.order if n in needed]
+
+    def shared_first_half(self, estimate: set[str]) -> list[str]:
+        """The components of the estimate whose first half step is the same in the full step
+        and in the two halves, so the variable mode takes it once: with Gauss--Seidel
+        exchange, those stepped before every component they take inputs from and before
+        every component that takes their outputs (their first half sees the outputs of the
+        start of the step in both, and nothing stepped before them in a first half reads
+        them).  The full step takes them as two half steps with the inputs held (the same
+        zero-order hold over the whole step; their state at the middle is saved), and the
+        halves start their second half from that state.  In the project's loop: the plant,
+        whose integration per accepted step falls from 2 H to 1.5 H.  Jacobi exchange: none
+        (a restored middle state would show its outputs to the first half of the others)."""
+        if self.options.exchange == "jacobi":
+            return []
+        pos = {n: i for i, n in enumerate(self.order)}
+        out = []
+        for n in self.order:
+            if n not in estimate:
+                continue
+            linked = [c.source for c in self.connections if c.target == n and c.source != n]
+            linked += [c.target for c in self.connections if c.source == n and c.target != n]
+            if all(pos[m] > pos[n] for m in linked):
+                out.append(n)
+        return out
+
+    def _full_step(self, t_ticks: int, h_ticks: int, half: int, mids: list) -> bool:
+        """The full step of the Richardson estimate (Gauss--Seidel over the estimate's FMUs,
+        Jacobi as :meth:`_macro_step`): the FMUs of the shared first half take it as two
+        steps with the inputs held, their middle states appended to ``mids``; False on a
+        discard."""
+        if not self._shared_first_half:
+            return self._macro_step(t_ticks, h_ticks, self._estimate_steps)
+        t_s = self.start_time_s + to_seconds(t_ticks)
+        h_s, h1_s = to_seconds(h_ticks), to_seconds(half)
+        t_mid_s = self.start_time_s + to_seconds(t_ticks + half)
+        h2_s = to_seconds(h_ticks - half)
+        shared = self._shared_first_half
+        for inst, batch, plan in self._estimate_steps:
+            self._set_inputs(inst, batch, plan)
+            if id(inst) in shared:
+                if not inst.do_step(t_s, h1_s):
+                    return False
+                mids.append((inst, inst.get_state()))
+                if not inst.do_step(t_mid_s, h2_s):
+                    return False
+            elif not inst.do_step(t_s, h_s):
+                return False
+        return True
 
     def _feeds_through(self, ref: str) -> bool:
         """Whether the output ``"instance.output"`` depends directly on an input of its FMU
@@ -931,9 +982,9 @@ class Master:
         first_try = True
         t = self.t_ticks
         saved = self._save()
-        estimate = self._estimate_steps
-        stepped = {id(e[0]) for e in estimate}
+        stepped = {id(e[0]) for e in self._estimate_steps}
         saved_estimate = [(i, st) for i, st in saved if id(i) in stepped]
+        shared = self._shared_first_half
         try:
             while True:
                 half = step // 2
@@ -947,15 +998,22 @@ class Master:
                     self._restore(saved)
                     raise RunStopped(f"fmi2Discard at t={self.time_s():.9g} s in a one-tick step: "
                                      f"{self._discard_reason()}")
-                ok_full = self._macro_step(t, step, estimate)
-                y_full = self._monitored_values() if ok_full else None
-                self._restore(saved_estimate)
-                moved = False
-                if ok_full:
-                    moved = True
-                    ok = self._macro_step(t, half) and self._macro_step(t + half, step - half)
-                else:
-                    ok = False
+                mids: list = []
+                try:
+                    ok_full = self._full_step(t, step, half, mids)
+                    y_full = self._monitored_values() if ok_full else None
+                    # back to the start, or to the middle for the shared first half
+                    self._restore(saved_estimate if not (ok_full and mids) else
+                                  [(i, st) for i, st in saved_estimate if id(i) not in shared] + mids)
+                    moved = False
+                    if ok_full:
+                        moved = True
+                        ok = (self._macro_step(t, half, self._halves_first if mids else None)
+                              and self._macro_step(t + half, step - half))
+                    else:
+                        ok = False
+                finally:
+                    self._free(mids)
                 if ok:
                     y_half = self._monitored_values()
                     err = weighted_rms([abs(a - b) * factor for a, b in zip(y_half, y_full)], y_half,

@@ -235,6 +235,37 @@ def test_the_reduced_estimate_gives_the_results_of_the_full_one_bit_for_bit(slav
     assert e1 == bool(monitored) and (g1 == g2 if e1 else g1 < g2)
 
 
+@pytest.mark.parametrize("exchange, expected", [("gauss_seidel", ["lag"]), ("jacobi", [])])
+def test_the_lag_shares_its_first_half_step_under_gauss_seidel(slave_fmus, exchange, expected):
+    m = make_master(slave_fmus, exchange=exchange)
+    try:
+        assert m.shared_first_half({"lag", "gain"}) == expected
+        # the gain takes the lag's output within the step: never shared
+        assert "gain" not in m.shared_first_half({"gain"})
+    finally:
+        m.terminate()
+
+
+def test_the_shared_first_half_changes_the_estimate_only_by_the_slaves_rounding(slave_fmus):
+    """The lag steps exactly (x(t + h) from the exponential), so its full step taken as two
+    halves with the input held is the full step to rounding: the same accepted steps and the
+    same results to 1e-12, for two thirds of the lag's doSteps' length."""
+    out = []
+    for share in (True, False):
+        m = make_master(slave_fmus, h_initial_s=0.1, rtol=1e-6, atol=1e-6)
+        try:
+            if not share:
+                m._shared_first_half, m._halves_first = frozenset(), list(m._steps_in_order)
+            t, y, steps = run_loop(m, events=((0.55, 1.0),))
+            out.append((y, steps, m.stats.rejected_steps, m.stats.do_steps["lag"]))
+        finally:
+            m.terminate()
+    (y1, s1, r1, n1), (y2, s2, r2, n2) = out
+    assert s1 == s2 and r1 == r2 > 0
+    assert np.allclose(y1, y2, rtol=1e-12, atol=1e-14)
+    assert n1 == n2  # three lag steps per attempt either way (half + half + half, or full + half + half)
+
+
 def test_the_step_doubling_estimate_tracks_the_true_local_error(slave_fmus):
     """Richardson: full step minus two halves, over (2^1 - 1), is the local error of the halves
     to leading order.  On this loop the accepted steps therefore keep the global error below a
@@ -257,7 +288,9 @@ def test_a_slave_that_discards_long_steps_makes_the_master_shrink_and_succeed(sl
     finally:
         m.terminate()
     assert st.discards > 0
-    assert st.largest_step_s <= 0.01
+    # the lag takes the estimate's full step as two halves (shared_first_half): a macro step
+    # may be twice what it accepts
+    assert st.largest_step_s <= 0.02
     assert t[-1] == 2.0
     assert np.max(np.abs(y[:, 0] - analytic_x(t))) < 0.02
 
