@@ -19,7 +19,8 @@ Step-size modes (``MasterOptions.mode``):
 * ``"variable"``: error control with rollback.  Each macro step H is taken once and as two
   halves from the same saved states (``fmi2GetFMUstate``/``fmi2SetFMUstate`` of every FMU;
   the single step only of the FMUs the monitored values depend on,
-  :meth:`Master.estimate_components`);
+  :meth:`Master.estimate_components`, and the first half of an FMU stepped before all it
+  exchanges with only once, :meth:`Master.shared_first_half`);
   the local error of the monitored coupling variables is the Richardson estimate
   (y_H - y_H/2)/(2^p - 1) with p = 1 (the zero-order hold), its weighted RMS norm over
   (atol + rtol |y|) decides acceptance (:mod:`orchestration.step_control`); an accepted step
