@@ -25,8 +25,12 @@ start-up, once per run with 1 worker and once per run with 2, which caps the wal
 (8 t + 3) / (4 t + 3) for cases of t seconds: 1.43 for 120-s cases (t 1.7 s), 1.83 for 400-s
 ones.  The steady-state ratio leaves the start-up out.
 
+``--baseline`` also runs the 2-worker campaign with the plant on its fixed-substep RK4
+(``integrator = 0``, the plant integrator before issue 13) and prints the speed-up of the
+default over it, in the same run.
+
 Run: ``python benchmarks/bench_campaign.py [--cases 8] [--flight-s 400] [--fmu-dir DIR]
-[--json OUT.json]`` (about 1.5 minutes on an idle 2-core machine).
+[--baseline] [--json OUT.json]`` (about 1.5 minutes on an idle 2-core machine).
 """
 from __future__ import annotations
 
@@ -74,8 +78,13 @@ name = "completed"
 """
 
 
-def scenario_text(cases: int, flight_s: float) -> str:
+def scenario_text(cases: int, flight_s: float, plant_integrator: int | None = None) -> str:
+    """The campaign file; ``plant_integrator`` sets the plant's ``integrator`` parameter (0: the
+    fixed-substep RK4 of the baseline)."""
     text = (ROOT / "scenarios" / "thesis_mach_tracking.toml").read_text()
+    if plant_integrator is not None:
+        text = text.replace("init_flight_path_angle_deg = 0.0\n",
+                            f"init_flight_path_angle_deg = 0.0\nintegrator = {int(plant_integrator)}\n", 1)
     text = text.replace("stop_time_s = 2200.0", f"stop_time_s = {flight_s!r}")
     text = text.replace("time_s = 1800.0", f"time_s = {flight_s / 2!r}")
     text = text.replace('name = "thesis_mach_tracking"', 'name = "bench_campaign"')
@@ -109,6 +118,9 @@ def main(argv=None) -> int:
     ap.add_argument("--flight-s", type=float, default=400.0)
     ap.add_argument("--fmu-dir", default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--baseline", action="store_true",
+                    help="also run the 2-worker campaign with the plant on its fixed-substep RK4 (integrator = 0,"
+                         " the plant integrator before issue 13) and report the speed-up")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
         tmp = Path(tmp)
@@ -134,6 +146,21 @@ def main(argv=None) -> int:
             print(f"{workers} worker(s): {res.done} cases in {wall:.1f} s = {res.done / wall * 60.0:.2f} cases/min "
                   f"(steady state {out[f'workers_{workers}']['steady_cases_per_min']:.2f}); mean case "
                   f"{busy / len(rows):.2f} s", file=sys.stderr)
+        if args.baseline:
+            base = tmp / "bench_campaign_baseline.toml"
+            base.write_text(scenario_text(args.cases, args.flight_s, plant_integrator=0))
+            t0 = time.perf_counter()
+            res = run_campaign(base, tmp / "baseline", workers=2, fmu_dir=fmu_dir, progress=False, plots=False)
+            wall = time.perf_counter() - t0
+            rows = load_cases(tmp / "baseline")
+            out["baseline_rk4_plant_workers_2"] = {
+                "wall_s": wall, "cases_per_min": res.done / wall * 60.0, "steady_cases_per_min": steady_rate(rows),
+                "case_wall_s_mean": sum(r["wall_time_s"] for r in rows) / len(rows), "errors": res.errors,
+                "done": res.done}
+            out["speedup_over_baseline"] = out["workers_2"]["cases_per_min"] / (res.done / wall * 60.0)
+            print(f"baseline (plant on RK4), 2 workers: {res.done} cases in {wall:.1f} s = "
+                  f"{res.done / wall * 60.0:.2f} cases/min; the default is {out['speedup_over_baseline']:.2f}x faster",
+                  file=sys.stderr)
         out["load_average_after"] = os.getloadavg()
         out["ratio"] = out["workers_2"]["cases_per_min"] / out["workers_1"]["cases_per_min"]
         out["steady_ratio"] = out["workers_2"]["steady_cases_per_min"] / out["workers_1"]["steady_cases_per_min"]
