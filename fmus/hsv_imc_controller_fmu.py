@@ -82,6 +82,7 @@ _STEP_REALS = ("elevator_cmd_rad", "fuel_air_ratio_cmd", "alpha_ref_rad", "q_ref
                "mach_command_limited", "gamma_command_limited_rad", "d_mach_1_s", "d_gamma_rad_s", "d_q_rad_s2",
                "phi_upper_bound", "ceiling_altitude_m")
 _N_STEP_REALS = len(_STEP_REALS)
+_ELEVATOR_TRAVEL_RAD = 15.0 * DEG
 _G = DEFAULT_GOVERNOR
 _L = DEFAULT_OBSERVER_BANDWIDTHS_1_S
 
@@ -255,30 +256,30 @@ class HsvImcController(HsvSlave):
         internal state (initialization), else after advancing it over the step."""
         c = self._ctrl
         if self.limit_aware:
-            if step_size is None:
-                full = c.output(self._measurement(), self.mach_ref, self.gamma_ref_rad)
-            else:
-                full = c.advance(self._measurement(), self.mach_ref, self.gamma_ref_rad, step_size)
-            out = full.law
-            d = full.disturbance
-            shaped = (full.mach_ref_shaped, full.gamma_ref_shaped_rad, full.mach_command_limited,
-                      full.gamma_command_limited_rad, d[0], d[1], d[2])
-            ceiling = full.ceiling_altitude_m
-            self.limit_flags = int(full.limit_flags)
-        else:
-            out = c.evaluate(self.mach, self.flight_path_angle_rad, self.alpha_rad, self.pitch_rate_rad_s,
-                             self.altitude_m, (self.eta1_m, self.eta2_m, self.eta3_m), self.mach_ref,
-                             self.gamma_ref_rad, phi_measured=self.fuel_air_ratio)
-            shaped = (self.mach_ref, self.gamma_ref_rad, self.mach_ref, self.gamma_ref_rad, 0.0, 0.0, 0.0)
-            ceiling = NO_CEILING_ALTITUDE_M
-            self.limit_flags = 0
+            # the flat output vector (LimitAwareImc.advance_vector): no output objects per step
+            o = c.advance_vector(self._measurement(), self.mach_ref, self.gamma_ref_rad, step_size)
+            self._real_block[:_N_STEP_REALS] = (o[0], o[1], o[4], o[5], o[6], o[7], o[11], o[14], o[15],
+                                                o[16], o[17], o[18], o[19], o[20], o[10], o[22])
+            self.limit_flags = int(o[23])
+            flags = int(o[13])
+            self.iterations = int(o[12])
+            self.flags = flags
+            self.elevator_cmd_beyond_limit = abs(o[0]) > _ELEVATOR_TRAVEL_RAD
+            self.fuel_air_ratio_cmd_beyond_limit = not (0.1 <= o[8] <= 1.1)
+            self.singular = bool(flags & _SINGULAR)
+            return
+        out = c.evaluate(self.mach, self.flight_path_angle_rad, self.alpha_rad, self.pitch_rate_rad_s,
+                         self.altitude_m, (self.eta1_m, self.eta2_m, self.eta3_m), self.mach_ref,
+                         self.gamma_ref_rad, phi_measured=self.fuel_air_ratio)
+        self.limit_flags = 0
         # every step output in one assignment (REAL_BLOCK order)
         self._real_block[:_N_STEP_REALS] = (
             out.elevator_cmd_rad, out.fuel_air_ratio_cmd, out.alpha_ref_rad, out.q_ref_rad_s,
-            out.delta_e_zeta_rad, out.delta_e_psi_rad, out.residual_4_79, *shaped, out.phi_upper_bound, ceiling)
+            out.delta_e_zeta_rad, out.delta_e_psi_rad, out.residual_4_79, self.mach_ref, self.gamma_ref_rad,
+            self.mach_ref, self.gamma_ref_rad, 0.0, 0.0, 0.0, out.phi_upper_bound, NO_CEILING_ALTITUDE_M)
         self.iterations = int(out.iterations)
         self.flags = int(out.flags)
-        self.elevator_cmd_beyond_limit = abs(out.elevator_cmd_rad) > 15.0 * DEG
+        self.elevator_cmd_beyond_limit = abs(out.elevator_cmd_rad) > _ELEVATOR_TRAVEL_RAD
         self.fuel_air_ratio_cmd_beyond_limit = not (0.1 <= out.fuel_air_ratio_unconstrained <= 1.1)
         self.singular = bool(out.flags & _SINGULAR)
 

@@ -134,6 +134,41 @@ def _g(phi: float, fst: float) -> float:
     return phi / (1.0 + fst * phi)
 
 
+# positions in ChokingLimit.flat
+_CL_XC, _CL_XS, _CL_YC, _CL_YS, _CL_P, _CL_PW, _CL_Q = 0, 1, 2, 3, 4, 19, 34
+_CL_H0, _CL_INV_DH, _CL_K, _CL_FST, _CL_THRESHOLD, _CL_NTAB, _CL_TAB = 43, 44, 45, 46, 47, 48, 49
+
+
+def choking_phi_max(t, off: int, mach: float, alpha_rad: float, altitude_m: float, e1: float,
+                    e2: float, e3: float, with_eta: bool) -> float:
+    """:meth:`ChokingLimit.phi_max` on the flat constants ``t[off:]`` (:attr:`ChokingLimit.flat`),
+    the arguments in the fit domain (not checked here); ``with_eta`` False: the worst case over
+    the bending box.  Plain scalar code, compiled into the limit-aware controller's kernel
+    (:mod:`hsv_components.jit`)."""
+    x = (mach - t[off + _CL_XC]) * t[off + _CL_XS]
+    y = (alpha_rad - t[off + _CL_YC]) * t[off + _CL_YS]
+    # the hot path, written out (P of total degree 4 in Horner form)
+    b = off + (_CL_P if with_eta else _CL_PW)
+    a = (t[b] + x * (t[b + 1] + x * (t[b + 2] + x * (t[b + 3] + x * t[b + 4])))
+         + y * (t[b + 5] + x * (t[b + 6] + x * (t[b + 7] + x * t[b + 8]))
+                + y * (t[b + 9] + x * (t[b + 10] + x * t[b + 11])
+                       + y * (t[b + 12] + x * t[b + 13] + y * t[b + 14]))))
+    if with_eta:
+        q = off + _CL_Q
+        a += (e1 * (t[q] + t[q + 1] * x + t[q + 2] * y) + e2 * (t[q + 3] + t[q + 4] * x + t[q + 5] * y)
+              + e3 * (t[q + 6] + t[q + 7] * x + t[q + 8] * y))
+    s = (altitude_m - t[off + _CL_H0]) * t[off + _CL_INV_DH]
+    j = int(s)
+    n_tab = int(t[off + _CL_NTAB])
+    if j > n_tab - 2:
+        j = n_tab - 2
+    tb = off + _CL_TAB
+    r = t[off + _CL_K] * (t[tb + j] + (s - j) * (t[tb + j + 1] - t[tb + j])) / (1.0 + _GM1H * mach * mach)
+    gs = (t[off + _CL_THRESHOLD] / a - 1.0) / r
+    d = 1.0 - t[off + _CL_FST] * gs
+    return gs / d if d > 0.0 else math.inf
+
+
 class ChokingLimit:
     """Fuel-to-air ratio at which the truth-model combustor comes within ``margin`` of choking.
 
@@ -169,7 +204,7 @@ class ChokingLimit:
                  "alpha_range_rad", "altitude_range_m", "eta_box_m", "worst_case_eta_m",
                  "combustion_efficiency_multiplier", "_m_lo", "_m_hi", "_a_lo", "_a_hi",
                  "_h_lo", "_h_hi", "_xc", "_xs", "_yc", "_ys", "_p", "_pw", "_q", "_h0",
-                 "_inv_dh", "_n_tab", "_tab", "_k", "_fst")
+                 "_inv_dh", "_n_tab", "_tab", "_k", "_fst", "flat")
 
     def __init__(self, record: dict, *, margin: float | None = None,
                  combustion_efficiency_multiplier: float = 1.0):
@@ -215,6 +250,11 @@ class ChokingLimit:
         eng = record["engine"]
         self._k = float(eng["heat_parameter_K"]) * k
         self._fst = float(eng["stoichiometric_fuel_air_ratio"])
+        #: the evaluation constants as one flat vector (indices _CL_*), for
+        #: :func:`choking_phi_max` (and a compiled caller of it)
+        self.flat = ([self._xc, self._xs, self._yc, self._ys, *self._p, *self._pw,
+                      *(v for row in self._q for v in row), self._h0, self._inv_dh, self._k,
+                      self._fst, self.threshold, float(self._n_tab), *self._tab])
 
     # ------------------------------------------------------------------------------------
     def adjusted(self, *, margin: float | None = None,
@@ -299,31 +339,14 @@ class ChokingLimit:
         if not (self._m_lo <= mach <= self._m_hi and self._a_lo <= alpha_rad <= self._a_hi
                 and self._h_lo <= altitude_m <= self._h_hi):
             self._domain_error(mach, alpha_rad, altitude_m)
-        x = (mach - self._xc) * self._xs
-        y = (alpha_rad - self._yc) * self._ys
-        # the hot path, written out (P of total degree 4 in Horner form)
-        c = self._pw if eta_m is None else self._p
-        a = (c[0] + x * (c[1] + x * (c[2] + x * (c[3] + x * c[4])))
-             + y * (c[5] + x * (c[6] + x * (c[7] + x * c[8]))
-                    + y * (c[9] + x * (c[10] + x * c[11]) + y * (c[12] + x * c[13] + y * c[14]))))
-        if eta_m is not None:
-            e1, e2, e3 = eta_m
-            e1, e2, e3 = float(e1), float(e2), float(e3)
-            chk = e1 + e2 + e3
-            if chk - chk != 0.0:  # a nan or an inf
-                self._intercept(x, y, (e1, e2, e3))  # raises the error naming eta_m
-            q1, q2, q3 = self._q
-            a += (e1 * (q1[0] + q1[1] * x + q1[2] * y) + e2 * (q2[0] + q2[1] * x + q2[2] * y)
-                  + e3 * (q3[0] + q3[1] * x + q3[2] * y))
-        s = (altitude_m - self._h0) * self._inv_dh
-        j = int(s)
-        if j > self._n_tab - 2:
-            j = self._n_tab - 2
-        tab = self._tab
-        r = self._k * (tab[j] + (s - j) * (tab[j + 1] - tab[j])) / (1.0 + _GM1H * mach * mach)
-        gs = (self.threshold / a - 1.0) / r
-        d = 1.0 - self._fst * gs
-        return gs / d if d > 0.0 else math.inf
+        if eta_m is None:
+            return choking_phi_max(self.flat, 0, mach, alpha_rad, altitude_m, 0.0, 0.0, 0.0, False)
+        e1, e2, e3 = eta_m
+        e1, e2, e3 = float(e1), float(e2), float(e3)
+        chk = e1 + e2 + e3
+        if chk - chk != 0.0:  # a nan or an inf
+            self._intercept(0.0, 0.0, (e1, e2, e3))  # raises the error naming eta_m
+        return choking_phi_max(self.flat, 0, mach, alpha_rad, altitude_m, e1, e2, e3, True)
 
     def phi_max_and_alpha_derivative(self, mach: float, alpha_rad: float, altitude_m: float,
                                      eta_m: Sequence[float] | None = None) -> tuple[float, float]:

@@ -809,7 +809,7 @@ class CeilingTable:
     silently).
     """
 
-    __slots__ = ("machs", "altitudes_m", "phi_margin", "_m", "_h", "_s", "_lo", "_hi")
+    __slots__ = ("machs", "altitudes_m", "phi_margin", "_m", "_h", "_s", "_lo", "_hi", "flat")
 
     def __init__(self, machs, altitudes_m, phi_margin: float | None = None):
         m = [float(v) for v in machs]
@@ -826,6 +826,9 @@ class CeilingTable:
         self._m, self._h = m, h
         self._s = [(h[k + 1] - h[k]) / (m[k + 1] - m[k]) for k in range(len(m) - 1)]
         self._lo, self._hi = m[0], m[-1]
+        #: the table as one flat vector ``[n, machs (n), altitudes (n), slopes (n - 1)]``, for
+        #: :func:`ceiling_lookup` (and a compiled caller of it)
+        self.flat = [float(len(m))] + m + h + self._s
 
     def altitude_m(self, mach: float) -> float:
         """The tabulated altitude at ``mach`` [m], linear between the tabulated Machs.
@@ -837,16 +840,28 @@ class CeilingTable:
         """
         if not (self._lo <= mach <= self._hi):
             raise EnvelopeError("mach", mach, self._lo, self._hi, context="ceiling table")
-        k = bisect.bisect_right(self._m, mach) - 1
-        if k >= len(self._s):
-            k = len(self._s) - 1
-        return self._h[k] + self._s[k] * (mach - self._m[k])
+        return ceiling_lookup(self.flat, 0, mach)
 
     __call__ = altitude_m
 
     def __repr__(self) -> str:
         return (f"CeilingTable(phi_margin={self.phi_margin!r}, machs {self._lo:g}..{self._hi:g},"
                 f" {len(self._m)} points)")
+
+
+def ceiling_lookup(t, off: int, mach: float) -> float:
+    """The altitude of the flat ceiling table ``t[off:]`` (:attr:`CeilingTable.flat`) at ``mach``
+    [m], linear between the tabulated Machs; NaN outside them (the caller,
+    :meth:`CeilingTable.altitude_m`, raises there first).  Plain scalar code, compiled into the
+    limit-aware controller's kernel (:mod:`hsv_components.jit`)."""
+    n = int(t[off])
+    m0 = off + 1
+    if not (t[m0] <= mach <= t[m0 + n - 1]):
+        return math.nan
+    k = 0
+    while k < n - 2 and t[m0 + k + 1] <= mach:  # the last tabulated Mach at or below mach
+        k += 1
+    return t[m0 + n + k] + t[m0 + 2 * n + k] * (mach - t[m0 + k])
 
 
 def envelope_path() -> Path:

@@ -170,73 +170,32 @@ class CommandGovernor:
     def gamma_for_law(self, state, altitude_m: float, velocity_m_s: float) -> float:
         """The flight-path reference the law tracks: ``gamma_s`` plus the altitude track's
         correction (step 4)."""
-        ka = self.settings.altitude_hold_gain_1_s
-        if ka == 0.0:
-            return state[2]
-        corr = ka * (state[4] - altitude_m) / velocity_m_s
-        lim = self.settings.altitude_hold_limit_rad
-        if corr > lim:
-            corr = lim
-        elif corr < -lim:
-            corr = -lim
-        return state[2] + corr
+        return governor_gamma_for_law(self.settings.altitude_hold_gain_1_s,
+                                      self.settings.altitude_hold_limit_rad, state[2], state[4],
+                                      altitude_m, velocity_m_s)
 
     def targets(self, mach_ref: float, gamma_ref: float, mach: float, altitude_m: float,
                 velocity_m_s: float) -> tuple[float, float, int, float]:
         """The limited commands ``(M_c, gamma_c, flags, ceiling_m)`` (steps 1 and 2)."""
         s = self.settings
-        flags = 0
-        lo, hi = s.mach_command_range
-        mc = mach_ref
-        if mc > hi:
-            mc, flags = hi, flags | _MLIM
-        elif mc < lo:
-            mc, flags = lo, flags | _MLIM
-        gc = gamma_ref
-        ceiling = math.inf
-        if s.altitude_protection:
-            if self.ceiling_m is not None:
-                ceiling = self.ceiling_m(mach)
-                gmax = self._climb_rate_limit(ceiling - altitude_m) / velocity_m_s
-                if gc > gmax:
-                    gc, flags = gmax, flags | _CEIL
-            gmin = -self._climb_rate_limit(altitude_m - s.floor_altitude_m) / velocity_m_s
-            if gc < gmin:
-                gc, flags = gmin, flags | _FLOOR
+        has_ceiling = s.altitude_protection and self.ceiling_m is not None
+        ceiling = self.ceiling_m(mach) if has_ceiling else math.inf
+        mc, gc, flags = governor_limit_commands(
+            s.mach_command_range[0], s.mach_command_range[1], s.altitude_protection, has_ceiling,
+            ceiling, s.floor_altitude_m, self._g[6], s.altitude_decel_m_s2, mach_ref, gamma_ref,
+            altitude_m, velocity_m_s)
         return mc, gc, flags, ceiling
 
     def _climb_rate_limit(self, dh: float) -> float:
         """hdot_max(dh) [m/s] towards a limit dh away (negative: beyond it)."""
-        kh = self._g[6]
-        lin = kh * dh
-        if dh <= 0.0:
-            return lin
-        root = math.sqrt(2.0 * self.settings.altitude_decel_m_s2 * dh)
-        return lin if lin < root else root
-
-    def _filter(self, r: float, rd: float, c: float, rate: float, accel: float):
-        kp, kv = self._g[0], self._g[1]
-        v = kp * (c - r)
-        limited = False
-        if v > rate:
-            v, limited = rate, True
-        elif v < -rate:
-            v, limited = -rate, True
-        a = kv * (v - rd)
-        if a > accel:
-            a = accel
-        elif a < -accel:
-            a = -accel
-        return a, limited
+        return _climb_rate_limit(self._g[6], self.settings.altitude_decel_m_s2, dh)
 
     def derivatives(self, state, mach_c: float, gamma_c: float, velocity_m_s: float
                     ) -> tuple[list[float], int]:
         """``(s_dot, rate flags)`` for the limited commands (steps 3 and 4)."""
-        g = self._g
-        am, lm = self._filter(state[0], state[1], mach_c, g[4], g[5])
-        ag, lg = self._filter(state[2], state[3], gamma_c, g[2], g[3])
-        return ([state[1], am, state[3], ag, velocity_m_s * math.sin(state[2])],
-                (_MRATE if lm else 0) | (_GRATE if lg else 0))
+        d0, d1, d2, d3, d4, fl = governor_rates(self._g, state[0], state[1], state[2], state[3],
+                                                state[4], mach_c, gamma_c, velocity_m_s)
+        return [d0, d1, d2, d3, d4], fl
 
     def at_rest(self, state, mach_c: float, gamma_c: float) -> bool:
         """The filter sits on its targets (only the track moves, at a constant rate)."""
@@ -247,25 +206,107 @@ class CommandGovernor:
                 ) -> tuple[list[float], int]:
         """``(state after h_s, rate flags at its end)`` with the limited commands and the speed
         held (Heun substeps of at most ``substep_s``)."""
-        s = list(state)
-        if not h_s > 0.0:
-            return s, 0
-        if self.at_rest(s, mach_c, gamma_c):
-            s[4] += h_s * velocity_m_s * math.sin(s[2])  # exact: gamma_s constant
-            return s, 0
-        n = max(1, int(math.ceil(h_s / self.settings.substep_s - 1e-9)))
-        dt = h_s / n
-        deriv = self.derivatives
-        v = velocity_m_s
-        for _ in range(n):
-            k1, _ = deriv(s, mach_c, gamma_c, v)
-            p = [s[i] + dt * k1[i] for i in range(5)]
-            k2, _ = deriv(p, mach_c, gamma_c, v)
-            h2 = 0.5 * dt
-            s = [s[i] + h2 * (k1[i] + k2[i]) for i in range(5)]
-        # land exactly on a reached target (no endless creep of the last ulp)
-        if abs(s[0] - mach_c) < 1e-12 and abs(s[1]) < 1e-12:
-            s[0], s[1] = mach_c, 0.0
-        if abs(s[2] - gamma_c) < 1e-14 and abs(s[3]) < 1e-14:
-            s[2], s[3] = gamma_c, 0.0
-        return s, deriv(s, mach_c, gamma_c, v)[1]
+        s0, s1, s2, s3, s4, fl = governor_advance(self._g, self.settings.substep_s, state[0],
+                                                  state[1], state[2], state[3], state[4], mach_c,
+                                                  gamma_c, h_s, velocity_m_s)
+        return [s0, s1, s2, s3, s4], fl
+
+
+# ----------------------------------------------------------------------------------------
+# Scalar functions (one source: called by the class above in plain Python, compiled into the
+# limit-aware controller's kernel, hsv_components.jit).  ``g`` is CommandGovernor._g:
+# (k_p, k_v, gamma rate, gamma accel, Mach rate, Mach accel, k_h).
+# ----------------------------------------------------------------------------------------
+def governor_gamma_for_law(hold_gain_1_s, hold_limit_rad, gamma_s, h_r, altitude_m, velocity_m_s):
+    """``gamma_s`` plus the altitude track's correction, limited (step 4)."""
+    if hold_gain_1_s == 0.0:
+        return gamma_s
+    corr = hold_gain_1_s * (h_r - altitude_m) / velocity_m_s
+    if corr > hold_limit_rad:
+        corr = hold_limit_rad
+    elif corr < -hold_limit_rad:
+        corr = -hold_limit_rad
+    return gamma_s + corr
+
+
+def _climb_rate_limit(kh, decel_m_s2, dh):
+    """hdot_max(dh) [m/s] towards a limit dh away (negative: beyond it)."""
+    lin = kh * dh
+    if dh <= 0.0:
+        return lin
+    root = math.sqrt(2.0 * decel_m_s2 * dh)
+    return lin if lin < root else root
+
+
+def governor_limit_commands(mach_lo, mach_hi, protection, has_ceiling, ceiling_m, floor_m, kh,
+                            decel_m_s2, mach_ref, gamma_ref, altitude_m, velocity_m_s):
+    """Steps 1 and 2: ``(M_c, gamma_c, flags)`` with the ceiling ``ceiling_m`` at the measured
+    Mach (used when ``protection`` and ``has_ceiling``)."""
+    flags = 0
+    mc = mach_ref
+    if mc > mach_hi:
+        mc, flags = mach_hi, flags | _MLIM
+    elif mc < mach_lo:
+        mc, flags = mach_lo, flags | _MLIM
+    gc = gamma_ref
+    if protection:
+        if has_ceiling:
+            gmax = _climb_rate_limit(kh, decel_m_s2, ceiling_m - altitude_m) / velocity_m_s
+            if gc > gmax:
+                gc, flags = gmax, flags | _CEIL
+        gmin = -_climb_rate_limit(kh, decel_m_s2, altitude_m - floor_m) / velocity_m_s
+        if gc < gmin:
+            gc, flags = gmin, flags | _FLOOR
+    return mc, gc, flags
+
+
+def _filter(g, r, rd, c, rate, accel):
+    kp, kv = g[0], g[1]
+    v = kp * (c - r)
+    limited = False
+    if v > rate:
+        v, limited = rate, True
+    elif v < -rate:
+        v, limited = -rate, True
+    a = kv * (v - rd)
+    if a > accel:
+        a = accel
+    elif a < -accel:
+        a = -accel
+    return a, limited
+
+
+def governor_rates(g, s0, s1, s2, s3, s4, mach_c, gamma_c, velocity_m_s):
+    """The filter's and the track's derivatives and the rate flags (steps 3 and 4):
+    ``(s0_dot, .., s4_dot, flags)``."""
+    am, lm = _filter(g, s0, s1, mach_c, g[4], g[5])
+    ag, lg = _filter(g, s2, s3, gamma_c, g[2], g[3])
+    return s1, am, s3, ag, velocity_m_s * math.sin(s2), (_MRATE if lm else 0) | (_GRATE if lg else 0)
+
+
+def governor_advance(g, substep_s, s0, s1, s2, s3, s4, mach_c, gamma_c, h_s, velocity_m_s):
+    """:meth:`CommandGovernor.advance` on scalars: ``(s0, .., s4, rate flags)``."""
+    if not h_s > 0.0:
+        return s0, s1, s2, s3, s4, 0
+    if s0 == mach_c and s2 == gamma_c and s1 == 0.0 and s3 == 0.0:  # at rest
+        s4 += h_s * velocity_m_s * math.sin(s2)  # exact: gamma_s constant
+        return s0, s1, s2, s3, s4, 0
+    n = max(1, int(math.ceil(h_s / substep_s - 1e-9)))
+    dt = h_s / n
+    v = velocity_m_s
+    for _ in range(n):
+        a0, a1, a2, a3, a4, _f = governor_rates(g, s0, s1, s2, s3, s4, mach_c, gamma_c, v)
+        b0, b1, b2, b3, b4, _f = governor_rates(g, s0 + dt * a0, s1 + dt * a1, s2 + dt * a2,
+                                                s3 + dt * a3, s4 + dt * a4, mach_c, gamma_c, v)
+        h2 = 0.5 * dt
+        s0 = s0 + h2 * (a0 + b0)
+        s1 = s1 + h2 * (a1 + b1)
+        s2 = s2 + h2 * (a2 + b2)
+        s3 = s3 + h2 * (a3 + b3)
+        s4 = s4 + h2 * (a4 + b4)
+    # land exactly on a reached target (no endless creep of the last ulp)
+    if abs(s0 - mach_c) < 1e-12 and abs(s1) < 1e-12:
+        s0, s1 = mach_c, 0.0
+    if abs(s2 - gamma_c) < 1e-14 and abs(s3) < 1e-14:
+        s2, s3 = gamma_c, 0.0
+    return s0, s1, s2, s3, s4, governor_rates(g, s0, s1, s2, s3, s4, mach_c, gamma_c, v)[5]

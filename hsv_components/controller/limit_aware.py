@@ -35,9 +35,18 @@ from enum import IntFlag
 from typing import Any, Callable, NamedTuple, Sequence
 
 from ..units import DEG, FT
-from .governor import DEFAULT_GOVERNOR, CommandGovernor, GovernorFlag, GovernorSettings
-from .imc import ImcController, ImcFlag, ImcOutput
-from .observer import DEFAULT_OBSERVER_BANDWIDTHS_1_S, OBSERVER_INIT_MODES, DisturbanceObserver
+import numpy as np
+
+from ..engine_limits import choking_phi_max
+from ..envelope import ceiling_lookup
+from ..jit import JIT_ENABLED, compile_kernel
+from .governor import (DEFAULT_GOVERNOR, CommandGovernor, GovernorFlag, GovernorSettings, _climb_rate_limit,
+                       _filter, governor_advance, governor_gamma_for_law, governor_limit_commands,
+                       governor_rates)
+from .imc import (_N_K, _N_OUT, _N_P, P_VELOCITY, ImcController, ImcFlag, ImcOutput, _output_of,
+                  law_evaluate_at, law_kernel_functions, law_prepare, law_rates)
+from .observer import (DEFAULT_OBSERVER_BANDWIDTHS_1_S, OBSERVER_INIT_MODES, DisturbanceObserver,
+                       observer_channel_advance)
 
 __all__ = ["LimitFlag", "Measurement", "LimitAwareOutput", "LimitAwareImc",
            "LIMIT_AWARE_ALPHA_REF_LIMITS_RAD", "DEFAULT_CEILING_PHI_MARGIN", "NO_CEILING_ALTITUDE_M",
@@ -172,18 +181,69 @@ class LimitAwareImc:
             from ..engine_limits import load_choking_limit
             engine_limit = load_choking_limit()
         self.engine_limit = engine_limit if use_engine_limit else None
-        self._engine_domain = None
         self.settings = _Settings(bool(use_observer), observer_init, bool(use_governor),
                                   bool(use_engine_limit))
         self._initialized = False
-        self._xi = [0.0, 0.0, 0.0]
-        self._gov = [0.0, 0.0, 0.0, 0.0, 0.0]
-        self._y0 = (0.0, 0.0, 0.0)
-        self._f0 = (0.0, 0.0, 0.0)
+        self._setup()
+
+    def _setup(self) -> None:
+        """The constants of :func:`la_step` and, with the compiled law, its kernel."""
+        s, g = self.settings, self.governor
+        gs = g.settings
+        el = self.engine_limit
+        dom = ((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)) if el is None else (
+            tuple(el.mach_range), tuple(el.alpha_range_rad), tuple(el.altitude_range_m))
+        self._engine_domain = dom
+        ceiling = g.ceiling_m
+        has_ceiling = gs.altitude_protection and ceiling is not None
+        k = list(self.law._k)
+        k += [float(s.use_observer), float(s.use_governor), float(el is not None),
+              *self.observer.bandwidths_1_s, *g._g, gs.substep_s, *gs.mach_command_range,
+              float(gs.altitude_protection), float(has_ceiling), gs.floor_altitude_m,
+              gs.altitude_decel_m_s2, gs.altitude_hold_gain_1_s, gs.altitude_hold_limit_rad,
+              *dom[0], *dom[1], *dom[2], 0.0, 0.0, 0.0, 0.0]
+        assert len(k) == _L_END
+        #: the constants for the plain-Python path (the ceiling and the engine limit are
+        #: called as objects, their values passed in)
+        self._k = k
+        self._kern = None
+        self._st = [0.0] * _N_S
+        if self.law.jit_active:
+            # the compiled path evaluates the shipped tables itself (other objects: Python)
+            table = getattr(ceiling, "__self__", ceiling)
+            from ..engine_limits import ChokingLimit
+            from ..envelope import CeilingTable
+            if (not has_ceiling or isinstance(table, CeilingTable)) and (
+                    el is None or isinstance(el, ChokingLimit)):
+                ka = list(k)
+                if has_ceiling:
+                    ka[_L_CEIL_INSIDE], ka[_L_CEIL_OFF] = 1.0, float(len(ka))
+                    ka += table.flat
+                if el is not None:
+                    ka[_L_ENG_INSIDE], ka[_L_ENG_OFF] = 1.0, float(len(ka))
+                    ka += el.flat
+                self._kern = controller_kernels().get("la_entry")
+                self._ka = np.array(ka)
+                self._st = np.zeros(_N_S)
+                self._kout = np.empty(_N_LA_OUT)
+                self._kp = np.empty(_N_P)
+
+    @property
+    def jit_active(self) -> bool:
+        """Whether :meth:`advance`, :meth:`output` and :meth:`rhs` run compiled (numba)."""
+        return self._kern is not None
 
     # -- state ----------------------------------------------------------------------------
     #: length of the continuous state (observer xi, governor filter and altitude track)
     N_STATES = 8
+
+    @property
+    def _xi(self) -> list[float]:
+        return [float(v) for v in self._st[_S_XI:_S_XI + 3]]
+
+    @property
+    def _gov(self) -> list[float]:
+        return [float(v) for v in self._st[_S_GOV:_S_GOV + 5]]
 
     def initialize(self, meas: Measurement, mach_ref: float | None = None,
                    gamma_ref: float | None = None) -> None:
@@ -197,31 +257,31 @@ class LimitAwareImc:
         f = self.law.rates(p, meas.elevator_rad, meas.fuel_air_ratio)
         y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
         mode = self.settings.observer_init if self.settings.use_observer else "zero"
-        self._xi = self.observer.initial_state(y, f, mode)
+        xi = self.observer.initial_state(y, f, mode)
         g = self.governor.settings
         m0, g0 = meas.mach, meas.gamma_rad
         if mach_ref is not None and abs(m0 - mach_ref) <= g.start_deadband_mach:
             m0 = float(mach_ref)
         if gamma_ref is not None and abs(g0 - gamma_ref) <= g.start_deadband_gamma_rad:
             g0 = float(gamma_ref)
-        self._gov = self.governor.initial_state(m0, g0, meas.altitude_m)
-        self._y0, self._f0 = y, f
+        self._st[:] = xi + self.governor.initial_state(m0, g0, meas.altitude_m) + list(y) + list(f)
         self.law.reset()
         self._initialized = True
 
     def state_vector(self) -> list[float]:
         """The continuous state [xi (3), filter (4), altitude track (1)]."""
-        return list(self._xi) + list(self._gov)
+        return [float(v) for v in self._st[_S_XI:_S_GOV + 5]]
 
     def set_state_vector(self, z: Sequence[float]) -> None:
         """Set the continuous state (the reference's integrator owns it)."""
-        self._xi = [float(z[0]), float(z[1]), float(z[2])]
-        self._gov = [float(z[3]), float(z[4]), float(z[5]), float(z[6]), float(z[7])]
+        self._st[_S_XI:_S_GOV + 5] = [float(z[i]) for i in range(8)]
 
     def get_state(self) -> dict[str, Any]:
         """Everything the next call depends on, JSON-able (an FMU's get/setFMUstate)."""
-        return {"initialized": self._initialized, "xi": list(self._xi), "governor": list(self._gov),
-                "y0": list(self._y0), "f0": list(self._f0), "law": self.law.get_state()}
+        st = [float(v) for v in self._st]
+        return {"initialized": self._initialized, "xi": st[_S_XI:_S_XI + 3],
+                "governor": st[_S_GOV:_S_GOV + 5], "y0": st[_S_Y0:_S_Y0 + 3],
+                "f0": st[_S_F0:_S_F0 + 3], "law": self.law.get_state()}
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore a state from :meth:`get_state`."""
@@ -229,12 +289,9 @@ class LimitAwareImc:
         if len(vals) != 14 or not all(math.isfinite(float(v)) for v in vals):
             raise ValueError(f"limit-aware IMC state={state!r} is not allowed: needs finite xi (3), "
                              "governor (5), y0 (3), f0 (3)")
-        self._initialized = bool(state["initialized"])
-        self._xi = [float(v) for v in state["xi"]]
-        self._gov = [float(v) for v in state["governor"]]
-        self._y0 = tuple(float(v) for v in state["y0"])
-        self._f0 = tuple(float(v) for v in state["f0"])
         self.law.set_state(state["law"])
+        self._initialized = bool(state["initialized"])
+        self._st[:] = [float(v) for v in vals]
 
     # -- one call ----------------------------------------------------------------------------
     def _check(self, meas: Measurement) -> None:
@@ -253,69 +310,53 @@ class LimitAwareImc:
     def _engine_phi_max(self, meas: Measurement) -> float:
         """The engine limit at the measured state, held inside the fit's domain (a measurement
         a little outside the envelope is the plant's concern: it stops there)."""
-        el = self.engine_limit
-        lim = self._engine_domain
-        if lim is None:
-            lim = self._engine_domain = (tuple(el.mach_range), tuple(el.alpha_range_rad),
-                                         tuple(el.altitude_range_m))
-        (m_lo, m_hi), (a_lo, a_hi), (h_lo, h_hi) = lim
+        (m_lo, m_hi), (a_lo, a_hi), (h_lo, h_hi) = self._engine_domain
         m = min(max(meas.mach, m_lo), m_hi)
         a = min(max(meas.alpha_rad, a_lo), a_hi)
         h = min(max(meas.altitude_m, h_lo), h_hi)
-        return el.phi_max(m, a, h, meas.eta_m)
+        return self.engine_limit.phi_max(m, a, h, meas.eta_m)
 
-    def _targets(self, meas: Measurement, mach_ref: float, gamma_ref: float, velocity_m_s: float):
-        """The governor's limited commands ``(M_c, gamma_c, flags, ceiling_m)``."""
+    def _run(self, meas: Measurement, mach_ref: float, gamma_ref: float, h_s: float,
+             mode: int) -> list:
+        """One :func:`la_step` (compiled where possible, else plain Python): its output vector."""
         if not (math.isfinite(mach_ref) and math.isfinite(gamma_ref)):
             raise ValueError(f"LimitAwareImc: commands not allowed: mach_ref={mach_ref!r}, "
                              f"gamma_ref={gamma_ref!r} (must be finite)")
-        if not self.settings.use_governor:
-            return mach_ref, gamma_ref, 0, NO_CEILING_ALTITUDE_M
-        mc, gc, flags, ceiling = self.governor.targets(mach_ref, gamma_ref, meas.mach,
-                                                       meas.altitude_m, velocity_m_s)
-        return mc, gc, flags, min(ceiling, NO_CEILING_ALTITUDE_M)
+        e = meas.eta_m
+        kern = self._kern
+        if kern is not None:
+            try:
+                status = kern(self._ka, self.law._w, self._st, self._kp, self._kout, meas.mach,
+                              meas.gamma_rad, meas.alpha_rad, meas.q_rad_s, meas.altitude_m, e[0],
+                              e[1], e[2], meas.elevator_rad, meas.fuel_air_ratio, mach_ref, gamma_ref,
+                              h_s, mode)
+            except (ArithmeticError, ValueError):
+                status = 1
+            if status == 0:
+                return self._kout.tolist()
+            # re-run in plain Python (the kernel left the state as it was): the rich error
+        s = self.settings
+        ceiling = math.inf
+        if s.use_governor and self._k[_L_HAS_CEIL] != 0.0:
+            ceiling = self.governor.ceiling_m(meas.mach)
+        phi_max = self._engine_phi_max(meas) if self.engine_limit is not None else math.inf
+        w, st = self.law._w, self._st
+        wl = w if type(w) is list else [float(v) for v in w]
+        sl = st if type(st) is list else [float(v) for v in st]
+        out = [0.0] * _N_LA_OUT
+        la_step(self._k, wl, sl, [0.0] * _N_P, out, meas.mach, meas.gamma_rad, meas.alpha_rad,
+                meas.q_rad_s, meas.altitude_m, e[0], e[1], e[2], meas.elevator_rad,
+                meas.fuel_air_ratio, mach_ref, gamma_ref, h_s, mode, ceiling, phi_max)
+        if wl is not w:
+            w[:] = wl
+        if sl is not st:
+            st[:] = sl
+        return out
 
-    def _prepare(self, meas: Measurement):
-        """The design model at the measurement: (point, rates f)."""
-        law = self.law
-        p = law.prepare(meas.mach, meas.gamma_rad, meas.alpha_rad, meas.altitude_m, meas.eta_m)
-        return p, law.rates(p, meas.elevator_rad, meas.fuel_air_ratio)
-
-    def _evaluate(self, meas: Measurement, p, targets, rate_flags: int) -> LimitAwareOutput:
-        """The law at the current internal state, with the limited commands ``targets``."""
-        y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
-        d = self.observer.estimate(self._xi, y) if self.settings.use_observer else (0.0, 0.0, 0.0)
-        mc, gc, gflags, ceiling = targets
-        if self.settings.use_governor:
-            m_s, m_s_dot, g_s, g_s_dot, _ = self._gov
-            g_s = self.governor.gamma_for_law(self._gov, meas.altitude_m, p.v)
-        else:
-            m_s, m_s_dot, g_s, g_s_dot = mc, 0.0, gc, 0.0
-        phi_upper = None
-        if self.engine_limit is not None:
-            phi_upper = self._engine_phi_max(meas)
-        # the filter's rates are fed forward: the law imposes M_dot = M_s_dot - K1 (M - M_s) and
-        # gamma_dot = gamma_s_dot - K2 (gamma - gamma_s), i.e. the mismatch estimate minus them
-        out = self.law.evaluate_at(p, meas.q_rad_s, m_s, g_s, meas.fuel_air_ratio, d[0] - m_s_dot,
-                                   d[1], d[2], phi_upper, gamma_rate_ff=g_s_dot)
-        flags = gflags | rate_flags
-        lf = out.flags
-        if lf & _F_HIGH and m_s - meas.mach > 0.01:
-            flags |= _THRUST
-        if lf & _F_LOW and meas.mach - m_s > 0.01:
-            flags |= _DRAG
-        if lf & _F_ENGINE:
-            flags |= _ENGINE
-        if lf & _F_CLAMP:
-            flags |= _ALIM
-        if lf & _F_DE:
-            flags |= _ELIM
-        return LimitAwareOutput(out, m_s, g_s, mc, gc, d, out.phi_upper_bound, ceiling, flags)
-
-    def _governor_rates(self, targets, velocity_m_s: float) -> tuple[list[float], int]:
-        if not self.settings.use_governor:
-            return [0.0, 0.0, 0.0, 0.0, 0.0], 0
-        return self.governor.derivatives(self._gov, targets[0], targets[1], velocity_m_s)
+    @staticmethod
+    def _result(o) -> LimitAwareOutput:
+        return LimitAwareOutput(_output_of(o), o[14], o[15], o[16], o[17], (o[18], o[19], o[20]),
+                                o[21], o[22], int(o[23]))
 
     def output(self, meas: Measurement, mach_ref: float, gamma_ref: float) -> LimitAwareOutput:
         """The commands at the current internal state and measurements (no state change but
@@ -324,25 +365,15 @@ class LimitAwareImc:
             self.initialize(meas, mach_ref, gamma_ref)
         else:
             self._check(meas)
-        p, _ = self._prepare(meas)
-        targets = self._targets(meas, mach_ref, gamma_ref, p.v)
-        return self._evaluate(meas, p, targets, self._governor_rates(targets, p.v)[1])
+        return self._result(self._run(meas, mach_ref, gamma_ref, 0.0, _MODE_OUTPUT))
 
     def rhs(self, meas: Measurement, mach_ref: float, gamma_ref: float
             ) -> tuple[LimitAwareOutput, list[float]]:
         """The output and the derivative of :meth:`state_vector` (continuous form, for the
         monolithic reference)."""
         self._check(meas)
-        p, f = self._prepare(meas)
-        targets = self._targets(meas, mach_ref, gamma_ref, p.v)
-        gdot, rflags = self._governor_rates(targets, p.v)
-        out = self._evaluate(meas, p, targets, rflags)
-        if self.settings.use_observer:
-            y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
-            xid = list(self.observer.derivatives(self._xi, y, f))
-        else:
-            xid = [0.0, 0.0, 0.0]
-        return out, xid + list(gdot)
+        o = self._run(meas, mach_ref, gamma_ref, 0.0, _MODE_RHS)
+        return self._result(o), o[_N_LA_OUT - 8:]
 
     def advance(self, meas: Measurement, mach_ref: float, gamma_ref: float, h_s: float
                 ) -> LimitAwareOutput:
@@ -352,19 +383,210 @@ class LimitAwareImc:
         if not self._initialized:
             return self.output(meas, mach_ref, gamma_ref)
         self._check(meas)
-        p, f = self._prepare(meas)
-        targets = self._targets(meas, mach_ref, gamma_ref, p.v)
-        y = (meas.mach, meas.gamma_rad, meas.q_rad_s)
-        rflags = 0
+        return self._result(self._run(meas, mach_ref, gamma_ref, h_s, _MODE_ADVANCE))
+
+    def advance_vector(self, meas: Measurement, mach_ref: float, gamma_ref: float,
+                       h_s: float | None) -> list:
+        """:meth:`advance` (``h_s`` None: :meth:`output`) as the flat output vector, without
+        building the output objects (the FMU's step): the 14 fields of
+        :class:`~hsv_components.controller.imc.ImcOutput`, then ``mach_ref_shaped``,
+        ``gamma_ref_shaped_rad``, ``mach_command_limited``, ``gamma_command_limited_rad``, the
+        three disturbance estimates, ``phi_upper_bound``, ``ceiling_altitude_m`` and
+        ``limit_flags`` (as a float)."""
+        if not self._initialized:
+            self.initialize(meas, mach_ref, gamma_ref)
+            h_s = None
+        else:
+            self._check(meas)
+        if h_s is None:
+            return self._run(meas, mach_ref, gamma_ref, 0.0, _MODE_OUTPUT)
+        return self._run(meas, mach_ref, gamma_ref, h_s, _MODE_ADVANCE)
+
+
+# ----------------------------------------------------------------------------------------
+# One step of the limit-aware law: one source, two bindings (plain Python and numba)
+# ----------------------------------------------------------------------------------------
+# constants: the law's (imc._K_*, 0 .. _N_K - 1), then these
+(_L_USE_OBS, _L_USE_GOV, _L_USE_ENGINE) = range(_N_K, _N_K + 3)
+_L_LAM = _N_K + 3  # observer bandwidths (3)
+_L_G = _N_K + 6  # CommandGovernor._g (7)
+(_L_SUBSTEP, _L_MACH_LO, _L_MACH_HI, _L_PROT, _L_HAS_CEIL, _L_FLOOR, _L_DECEL, _L_HOLD_K,
+ _L_HOLD_LIM) = range(_N_K + 13, _N_K + 22)
+_L_ENG_DOM = _N_K + 22  # (M lo, M hi, alpha lo, alpha hi, h lo, h hi) of the engine limit
+#: compiled path only: the ceiling / engine tables are appended at these offsets
+_L_CEIL_INSIDE, _L_CEIL_OFF, _L_ENG_INSIDE, _L_ENG_OFF = range(_N_K + 28, _N_K + 32)
+_L_END = _N_K + 32
+# state: the observer's xi, the governor's filter and track, the last measured y and rates f
+_S_XI, _S_GOV, _S_Y0, _S_F0 = 0, 3, 8, 11
+_N_S = 14
+_MODE_OUTPUT, _MODE_ADVANCE, _MODE_RHS = 0, 1, 2
+#: the output vector: the law's 14, the limit-aware 10, the derivatives (mode rhs) 8
+_N_LA_OUT = _N_OUT + 10 + 8
+
+
+def la_step(k, w, st, p, out, mach, gamma, alpha, q, altitude_m, e1, e2, e3, elevator_rad,
+            fuel_air_ratio, mach_ref, gamma_ref, h_s, mode, ceiling_in, phi_max_in):
+    """One call of the limit-aware law (see the module docstring) into ``out``.
+
+    ``k``: the constants (:meth:`LimitAwareImc._setup`); ``w``: the law's warm start; ``st``:
+    the internal states (``_S_*``); ``p``: scratch for the law's point.  ``mode``
+    ``_MODE_OUTPUT``: the output at the current states; ``_MODE_ADVANCE``: advance them over
+    ``h_s`` first; ``_MODE_RHS``: the output and the states' derivatives (``out[24:32]``).
+    ``ceiling_in`` / ``phi_max_in``: the ceiling at the measured Mach and the engine limit at
+    the measured state when the caller evaluated them (plain Python: the objects, with their
+    errors); the compiled kernel evaluates the shipped tables appended to ``k`` instead.
+    Returns 0, or 1 where a table was left (the ceiling's Mach range: NaN).
+    """
+    law_prepare(k, p, mach, gamma, alpha, altitude_m, e1, e2, e3)
+    f0, f1, f2 = law_rates(p, elevator_rad, fuel_air_ratio)
+    v = p[P_VELOCITY]
+    use_obs = k[_L_USE_OBS] != 0.0
+    use_gov = k[_L_USE_GOV] != 0.0
+    g = k[_L_G:_L_G + 7]
+    # the governor's limited commands
+    status = 0
+    if use_gov:
+        ceiling = math.inf
+        has_ceiling = k[_L_PROT] != 0.0 and k[_L_HAS_CEIL] != 0.0
+        if has_ceiling:
+            if k[_L_CEIL_INSIDE] != 0.0:
+                ceiling = ceiling_lookup(k, int(k[_L_CEIL_OFF]), mach)
+                if ceiling != ceiling:
+                    status = 1
+            else:
+                ceiling = ceiling_in
+        mc, gc, gflags = governor_limit_commands(k[_L_MACH_LO], k[_L_MACH_HI], k[_L_PROT] != 0.0,
+                                                 has_ceiling, ceiling, k[_L_FLOOR], g[6],
+                                                 k[_L_DECEL], mach_ref, gamma_ref, altitude_m, v)
+        if ceiling > NO_CEILING_ALTITUDE_M:
+            ceiling = NO_CEILING_ALTITUDE_M
+    else:
+        mc, gc, gflags, ceiling = mach_ref, gamma_ref, 0, NO_CEILING_ALTITUDE_M
+    # the internal states
+    rflags = 0
+    if mode == _MODE_ADVANCE:
         if h_s > 0.0:
-            if self.settings.use_observer:
-                self._xi = self.observer.advance(self._xi, self._y0, self._f0, y, f, h_s)
-            if self.settings.use_governor:
-                self._gov, rflags = self.governor.advance(self._gov, targets[0], targets[1], h_s, p.v)
-        elif self.settings.use_governor:
-            rflags = self._governor_rates(targets, p.v)[1]
-        self._y0, self._f0 = y, f
-        return self._evaluate(meas, p, targets, rflags)
+            if use_obs:
+                st[_S_XI] = observer_channel_advance(k[_L_LAM], st[_S_XI], st[_S_Y0], st[_S_F0],
+                                                     mach, f0, h_s)
+                st[_S_XI + 1] = observer_channel_advance(k[_L_LAM + 1], st[_S_XI + 1], st[_S_Y0 + 1],
+                                                         st[_S_F0 + 1], gamma, f1, h_s)
+                st[_S_XI + 2] = observer_channel_advance(k[_L_LAM + 2], st[_S_XI + 2], st[_S_Y0 + 2],
+                                                         st[_S_F0 + 2], q, f2, h_s)
+            if use_gov:
+                s0, s1, s2, s3, s4, rflags = governor_advance(
+                    g, k[_L_SUBSTEP], st[_S_GOV], st[_S_GOV + 1], st[_S_GOV + 2], st[_S_GOV + 3],
+                    st[_S_GOV + 4], mc, gc, h_s, v)
+                st[_S_GOV], st[_S_GOV + 1], st[_S_GOV + 2], st[_S_GOV + 3], st[_S_GOV + 4] = \
+                    s0, s1, s2, s3, s4
+        elif use_gov:
+            rflags = governor_rates(g, st[_S_GOV], st[_S_GOV + 1], st[_S_GOV + 2], st[_S_GOV + 3],
+                                    st[_S_GOV + 4], mc, gc, v)[5]
+        st[_S_Y0], st[_S_Y0 + 1], st[_S_Y0 + 2] = mach, gamma, q
+        st[_S_F0], st[_S_F0 + 1], st[_S_F0 + 2] = f0, f1, f2
+    elif use_gov:
+        r = governor_rates(g, st[_S_GOV], st[_S_GOV + 1], st[_S_GOV + 2], st[_S_GOV + 3],
+                           st[_S_GOV + 4], mc, gc, v)
+        rflags = r[5]
+        if mode == _MODE_RHS:
+            out[_N_LA_OUT - 5], out[_N_LA_OUT - 4], out[_N_LA_OUT - 3] = r[0], r[1], r[2]
+            out[_N_LA_OUT - 2], out[_N_LA_OUT - 1] = r[3], r[4]
+    elif mode == _MODE_RHS:
+        for i in range(5):
+            out[_N_LA_OUT - 5 + i] = 0.0
+    # the law at the (new) states
+    if use_obs:
+        d0 = k[_L_LAM] * (mach - st[_S_XI])
+        d1 = k[_L_LAM + 1] * (gamma - st[_S_XI + 1])
+        d2 = k[_L_LAM + 2] * (q - st[_S_XI + 2])
+    else:
+        d0 = d1 = d2 = 0.0
+    if use_gov:
+        m_s, m_s_dot, g_s_dot = st[_S_GOV], st[_S_GOV + 1], st[_S_GOV + 3]
+        g_s = governor_gamma_for_law(k[_L_HOLD_K], k[_L_HOLD_LIM], st[_S_GOV + 2], st[_S_GOV + 4],
+                                     altitude_m, v)
+    else:
+        m_s, m_s_dot, g_s, g_s_dot = mc, 0.0, gc, 0.0
+    phi_upper = math.inf
+    if k[_L_USE_ENGINE] != 0.0:
+        if k[_L_ENG_INSIDE] != 0.0:
+            b = _L_ENG_DOM
+            phi_upper = choking_phi_max(k, int(k[_L_ENG_OFF]), min(max(mach, k[b]), k[b + 1]),
+                                        min(max(alpha, k[b + 2]), k[b + 3]),
+                                        min(max(altitude_m, k[b + 4]), k[b + 5]), e1, e2, e3, True)
+        else:
+            phi_upper = phi_max_in
+    # the filter's rates are fed forward: the law imposes M_dot = M_s_dot - K1 (M - M_s) and
+    # gamma_dot = gamma_s_dot - K2 (gamma - gamma_s), i.e. the mismatch estimate minus them
+    law_evaluate_at(k, p, w, q, m_s, g_s, fuel_air_ratio, d0 - m_s_dot, d1, d2, phi_upper,
+                    g_s_dot, out)
+    flags = gflags | rflags
+    lf = int(out[13])
+    if lf & _F_HIGH and m_s - mach > 0.01:
+        flags |= _THRUST
+    if lf & _F_LOW and mach - m_s > 0.01:
+        flags |= _DRAG
+    if lf & _F_ENGINE:
+        flags |= _ENGINE
+    if lf & _F_CLAMP:
+        flags |= _ALIM
+    if lf & _F_DE:
+        flags |= _ELIM
+    out[14] = m_s
+    out[15] = g_s
+    out[16] = mc
+    out[17] = gc
+    out[18] = d0
+    out[19] = d1
+    out[20] = d2
+    out[21] = out[10]
+    out[22] = ceiling
+    out[23] = float(flags)
+    if mode == _MODE_RHS:
+        if use_obs:
+            out[_N_LA_OUT - 8] = f0 + k[_L_LAM] * (mach - st[_S_XI])
+            out[_N_LA_OUT - 7] = f1 + k[_L_LAM + 1] * (gamma - st[_S_XI + 1])
+            out[_N_LA_OUT - 6] = f2 + k[_L_LAM + 2] * (q - st[_S_XI + 2])
+        else:
+            out[_N_LA_OUT - 8] = out[_N_LA_OUT - 7] = out[_N_LA_OUT - 6] = 0.0
+    return status
+
+
+def la_entry(k, w, st, p, out, mach, gamma, alpha, q, altitude_m, e1, e2, e3, elevator_rad,
+             fuel_air_ratio, mach_ref, gamma_ref, h_s, mode):  # pragma: no cover (compiled)
+    """The compiled entry: :func:`la_step` with the tables in ``k``; returns 0, or 1 (the
+    states untouched) where a table was left or an output is not finite (the atmosphere's NaN):
+    the caller re-runs in Python for the error."""
+    wb = w.copy()
+    sb = st.copy()
+    status = la_step(k, w, st, p, out, mach, gamma, alpha, q, altitude_m, e1, e2, e3, elevator_rad,
+                     fuel_air_ratio, mach_ref, gamma_ref, h_s, mode, 0.0, 0.0)
+    if status == 0:
+        for i in range(_N_LA_OUT):
+            if not math.isfinite(out[i]):
+                status = 1
+                break
+    if status != 0:
+        w[:] = wb
+        st[:] = sb
+    return status
+
+
+_LA_KERNELS: dict = {}
+
+
+def controller_kernels() -> dict:
+    """The compiled controllers (name -> dispatcher: ``law_evaluate`` for
+    :class:`~hsv_components.controller.imc.ImcController`, ``la_entry`` for
+    :class:`LimitAwareImc`), compiled on first use (cached on disk, :mod:`hsv_components.jit`);
+    empty without numba."""
+    if not _LA_KERNELS and JIT_ENABLED:
+        funcs, bindings = law_kernel_functions()
+        funcs = funcs + (la_step, la_entry, ceiling_lookup, choking_phi_max, observer_channel_advance,
+                         governor_limit_commands, governor_rates, governor_advance,
+                         governor_gamma_for_law, _climb_rate_limit, _filter)
+        _LA_KERNELS.update(compile_kernel(funcs, bindings, tag="limit_aware"))
+    return _LA_KERNELS
 
 
 # ----------------------------------------------------------------------------------------
@@ -392,13 +614,16 @@ def _controller_defaults() -> dict[str, Any]:
 CONTROLLER_PARAMETERS: dict[str, Any] = _controller_defaults()
 
 
-def build_controller(settings: dict[str, Any] | None = None) -> "ImcController | LimitAwareImc":
+def build_controller(settings: dict[str, Any] | None = None, *, jit: bool | None = None
+                     ) -> "ImcController | LimitAwareImc":
     """The controller the FMU ``HsvImcController`` runs, from its parameters.
 
     Parameters
     ----------
     settings : dict, optional
         Any of :data:`CONTROLLER_PARAMETERS` (missing ones take their defaults).
+    jit : bool, optional
+        The compiled law (default: when numba is available; see :class:`ImcController`).
 
     Returns
     -------
@@ -429,7 +654,7 @@ def build_controller(settings: dict[str, Any] | None = None) -> "ImcController |
                         saturation_aware=bool(s["saturation_aware"]),
                         moment_cap_deg=cap if cap > 0.0 else None,
                         alpha_ref_limits_rad=LIMIT_AWARE_ALPHA_REF_LIMITS_RAD if limit_aware
-                        else ALPHA_REF_LIMITS_RAD)
+                        else ALPHA_REF_LIMITS_RAD, jit=jit)
     if not limit_aware:
         return law
     gov = GovernorSettings(

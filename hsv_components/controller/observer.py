@@ -45,7 +45,8 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-__all__ = ["DEFAULT_OBSERVER_BANDWIDTHS_1_S", "DisturbanceObserver", "OBSERVER_INIT_MODES"]
+__all__ = ["DEFAULT_OBSERVER_BANDWIDTHS_1_S", "DisturbanceObserver", "OBSERVER_INIT_MODES",
+           "observer_channel_advance"]
 
 #: (l_M, l_gamma, l_Q) [1/s]: below the pitch loop (K4 = 4 1/s), the actuators and the bending
 #: modes; the Mach and flight-path estimates are slow on purpose (their mismatch moves with the
@@ -99,13 +100,18 @@ class DisturbanceObserver:
         (exact for that input; see the module docstring).  ``h_s <= 0`` returns xi unchanged."""
         if not h_s > 0.0:
             return [float(v) for v in xi]
-        out = []
-        for i in range(3):
-            lam = self.bandwidths_1_s[i]
-            lh = lam * h_s
-            one_e = -math.expm1(-lh)  # 1 - exp(-l h), accurate for small l h
-            w0 = f0[i] + lam * y0[i]
-            w1 = f1[i] + lam * y1[i]
-            out.append((1.0 - one_e) * xi[i] + w0 * one_e / lam
-                       + (w1 - w0) * (lh - one_e) / (lam * lh))
-        return out
+        b = self.bandwidths_1_s
+        return [observer_channel_advance(b[i], xi[i], y0[i], f0[i], y1[i], f1[i], h_s)
+                for i in range(3)]
+
+
+def observer_channel_advance(lam: float, xi: float, y0: float, f0: float, y1: float, f1: float,
+                             h_s: float) -> float:
+    """One channel of :meth:`DisturbanceObserver.advance` (``h_s > 0``; bandwidth ``lam``
+    [1/s]): the exact first-order-hold update of the module docstring.  Plain scalar code,
+    compiled into the limit-aware controller's kernel (:mod:`hsv_components.jit`)."""
+    lh = lam * h_s
+    one_e = -math.expm1(-lh)  # 1 - exp(-l h), accurate for small l h
+    w0 = f0 + lam * y0
+    w1 = f1 + lam * y1
+    return (1.0 - one_e) * xi + w0 * one_e / lam + (w1 - w0) * (lh - one_e) / (lam * lh)

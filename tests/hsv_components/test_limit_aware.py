@@ -144,8 +144,8 @@ def test_governor_settings_are_checked():
 # the direct step-1 solve equals the secant iteration
 def test_the_direct_solve_equals_the_secant_iteration():
     rng = np.random.default_rng(5)
-    direct, secant = ImcController(variant="exact"), ImcController(variant="exact")
-    secant._solve_exact_direct = lambda p: None  # the secant path of the thesis's algorithm
+    direct = ImcController(variant="exact")
+    secant = ImcController(variant="exact", direct_solve=False)  # the secant path of the thesis's algorithm
     trims = scenario_trims()
     used_direct = 0
     for k in range(400):
