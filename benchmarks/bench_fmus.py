@@ -23,8 +23,10 @@ The FMUs:
   ``TruthModel.loads`` called directly in the same process (the same physics work); the
   ratio target is <= 1.2.
 * actuator (``HsvActuator``): setReal (2 commands) + doStep + getReal (4 Real outputs).
-* IMC controller (``HsvImcController``, exact variant, the default): setReal (every Real
-  input: the plant's trim, M_r = 8.89, gamma_r = 0) + doStep + getReal (every Real output).
+* IMC controller (``HsvImcController``, exact variant, the default limit-aware law): setReal
+  (every Real input: the plant's trim, M_r = 8.89, gamma_r = 0) + doStep + getReal (every Real
+  output); and the same FMU with ``limit_aware = false`` (the thesis's law alone, row "IMC
+  thesis law"; ctypes and fmpy only: the C host starts its own instance from the start values).
 * LQR controller (``HsvLqrController``, v_alpha): setReal (every Real input: the trim) +
   doStep + getReal (every Real output).
 
@@ -58,6 +60,8 @@ H_S = 0.01       # the step of the target
 EXTRA_H_S = (0.05,)  # for information: the FMI cost per step is fixed, the physics grows with h
 STEPS = 50       # per repeat: short loops, so that some of them run undisturbed on a shared VM
 REPEATS = 41
+#: the IMC controller FMU with limit_aware = false (the thesis's law alone; no C host figure)
+THESIS_LAW = "IMC thesis law"
 PATHS = ("fmpy", "fmpy_arrays", "ctypes")
 
 # the prototypes of orchestration.master (foreign-function objects independent of fmpy's)
@@ -77,7 +81,10 @@ def _open(path: Path, unzip_root: Path, name: str, start: dict | None = None):
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     for k, value in (start or {}).items():
-        fmu.setReal([vr[k]], [value])
+        if isinstance(value, bool):
+            fmu.setBoolean([vr[k]], [value])
+        else:
+            fmu.setReal([vr[k]], [value])
     fmu.exitInitializationMode()
     outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
     ins = [v.name for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
@@ -243,8 +250,10 @@ def main(argv=None) -> int:
         for label, key, start in (("actuator", "HsvActuator", {"init_elevator_rad": u_trim[0],
                                                                 "init_fuel_air_ratio": u_trim[1]}),
                                   ("IMC controller", "HsvImcController", None),
+                                  (THESIS_LAW, "HsvImcController", {"limit_aware": False}),
                                   ("LQR controller", "HsvLqrController", None)):
-            fmu, vr, outs, ins = _open(paths[key], Path(tmp), key, start)
+            fmu, vr, outs, ins = _open(paths[key], Path(tmp), key + ("_thesis" if start and "limit_aware" in start
+                                                                      else ""), start)
             opened.append(fmu)
             if key == "HsvActuator":
                 in_refs, in_values = [vr["elevator_cmd_rad"], vr["fuel_air_ratio_cmd"]], list(u_trim)
@@ -267,6 +276,8 @@ def main(argv=None) -> int:
                 b["C host"], c_host[("plant", h_s)] = c_host_us(exe, plant, plant_inputs, u_trim,
                                                                 pouts, h_s)
             for (label, (n_in, n_out)), fmu in zip(list(others.items()), opened):
+                if label == THESIS_LAW:  # the C host starts from the start values (the default law)
+                    continue
                 in_refs, in_values = others_inputs[label]
                 best_others[label + ":C host"], c_host[(label, H_S)] = c_host_us(
                     exe, fmu, in_refs, in_values, others_outs[label])

@@ -26,6 +26,15 @@ monolithic reference integrates them as an ODE with the plant (:meth:`LimitAware
 co-simulation slave calls :meth:`LimitAwareImc.advance` then :meth:`LimitAwareImc.output` at
 each communication point (the observer's exact first-order-hold update and Heun substeps of the
 filter), and saves and restores :meth:`get_state`.
+
+One call is :func:`la_step`: scalar code on flat vectors, one source with two bindings
+(:mod:`hsv_components.jit`), the law's functions of :mod:`~hsv_components.controller.imc`
+included -- plain Python, or compiled by numba (the default where it is installed, with the
+shipped ceiling table and engine limit evaluated inside; :attr:`LimitAwareImc.jit_active`).
+The compiled step returns a status where the Python step raises, and the call is then re-run
+in Python for the error with its details; the outputs of both are the same to the last bit
+(``tests/hsv_components/test_imc_compiled.py``).  :meth:`LimitAwareImc.advance_vector` is the
+FMU's step: the flat output vector, no output objects.
 """
 from __future__ import annotations
 
@@ -393,6 +402,20 @@ class LimitAwareImc:
         ``gamma_ref_shaped_rad``, ``mach_command_limited``, ``gamma_command_limited_rad``, the
         three disturbance estimates, ``phi_upper_bound``, ``ceiling_altitude_m`` and
         ``limit_flags`` (as a float)."""
+        kern = self._kern
+        if kern is not None and self._initialized:
+            # the compiled step checks its inputs itself (finite, M > 0): any doubt -> below
+            e = meas.eta_m
+            try:
+                status = kern(self._ka, self.law._w, self._st, self._kp, self._kout, meas.mach,
+                              meas.gamma_rad, meas.alpha_rad, meas.q_rad_s, meas.altitude_m, e[0],
+                              e[1], e[2], meas.elevator_rad, meas.fuel_air_ratio, mach_ref, gamma_ref,
+                              0.0 if h_s is None else h_s, _MODE_OUTPUT if h_s is None else _MODE_ADVANCE)
+            except (ArithmeticError, ValueError, TypeError):
+                status = 1
+            if status == 0:
+                return self._kout.tolist()
+        # initialization, or the checked path (an error with its details)
         if not self._initialized:
             self.initialize(meas, mach_ref, gamma_ref)
             h_s = None
@@ -554,9 +577,14 @@ def la_step(k, w, st, p, out, mach, gamma, alpha, q, altitude_m, e1, e2, e3, ele
 
 def la_entry(k, w, st, p, out, mach, gamma, alpha, q, altitude_m, e1, e2, e3, elevator_rad,
              fuel_air_ratio, mach_ref, gamma_ref, h_s, mode):  # pragma: no cover (compiled)
-    """The compiled entry: :func:`la_step` with the tables in ``k``; returns 0, or 1 (the
-    states untouched) where a table was left or an output is not finite (the atmosphere's NaN):
-    the caller re-runs in Python for the error."""
+    """The compiled entry: :func:`la_step` with the tables in ``k``; returns 0, 2 (nothing done)
+    for an input that is not finite or a Mach number not > 0, or 1 (the states untouched) where
+    a table was left or an output is not finite (the atmosphere's NaN): the caller re-runs in
+    Python for the error."""
+    chk = (mach + gamma + alpha + q + altitude_m + e1 + e2 + e3 + elevator_rad + fuel_air_ratio
+           + mach_ref + gamma_ref + h_s)
+    if chk - chk != 0.0 or not mach > 0.0:
+        return 2
     wb = w.copy()
     sb = st.copy()
     status = la_step(k, w, st, p, out, mach, gamma, alpha, q, altitude_m, e1, e2, e3, elevator_rad,

@@ -26,6 +26,7 @@ from hsv_components.controller import scenario_trims  # noqa: E402
 from hsv_components.controller.imc import ImcController  # noqa: E402
 from hsv_components.controller.limit_aware import Measurement, build_controller  # noqa: E402
 from hsv_components.controller.trim_offset import solve_trim_offset  # noqa: E402
+from hsv_components.units import DEG, FT  # noqa: E402
 
 FIXTURE = Path(__file__).parent / "data" / "imc_trajectories.npz"
 
@@ -170,7 +171,7 @@ def record(jit=None) -> dict[str, np.ndarray]:
     la = {
         "la_default_hold": ({}, 8.89, 0.0, {}),
         "la_default_mach_step": ({}, 10.5, 0.0, {}),
-        "la_default_gamma_step": ({}, 8.89, 0.5 * math.pi / 180, {}),
+        "la_default_gamma_step": ({}, 8.89, 0.5 * DEG, {}),
         "la_default_jumps": ({}, 9.6, -0.002, {"jumps": True}),
         "la_default_h0p05": ({}, 10.5, 0.001, {"h_s": 0.05}),
         "la_thesis_variant": ({"variant": 1}, 10.5, 0.0, {}),
@@ -183,9 +184,9 @@ def record(jit=None) -> dict[str, np.ndarray]:
         "la_no_engine_limit": ({"engine_limit": False}, 10.5, 0.0, {}),
         "la_no_hold": ({"altitude_hold_gain_1_s": 0.0}, 9.0, 0.003, {}),
         "la_table_4_3_gains": ({"k2_1_s": 7.0}, 9.5, 0.0, {}),
-        "la_engine_limit": ({"moment_cap_rad": 0.0}, 10.5, 0.0, {"alpha_offset_rad": 5.0 * math.pi / 180}),
+        "la_engine_limit": ({"moment_cap_rad": 0.0}, 10.5, 0.0, {"alpha_offset_rad": 5.0 * DEG}),
         "la_mach_command_limited": ({}, 12.5, 0.0, {}),
-        "la_floor": ({}, 8.89, -0.02, {"altitude_m": 86_500.0 * 0.3048}),
+        "la_floor": ({}, 8.89, -0.02, {"altitude_m": 86_500.0 * FT}),
     }
     for name, (settings, mr, gr, kw) in la.items():
         cases[name], cases[name + "_rhs"] = _la_case(make_la, trims, mr, gr, settings, **kw)

@@ -151,3 +151,34 @@ def test_a_custom_ceiling_or_engine_limit_runs_in_python_with_the_same_law(trim)
         meas = Measurement(trim.mach + 1e-4 * i, 1e-4 * math.sin(i), trim.alpha_rad, 0.0, trim.altitude_m + 5 * i,
                            tuple(trim.eta_m), trim.elevator_rad, 0.9)
         assert shipped.advance(meas, 10.5, 0.0, 0.01) == custom.advance(meas, 10.5, 0.0, 0.01)
+
+
+@pytest.mark.parametrize("jit", [pytest.param(True, marks=needs_numba), False])
+def test_the_fmu_step_vector_equals_the_output_objects(trim, jit):
+    """LimitAwareImc.advance_vector (the FMU's step) gives advance's / output's values, and its
+    compiled fast path refuses what the checked path refuses, with the same error."""
+    a, b = build_controller(jit=jit), build_controller(jit=jit)
+    for i in range(120):
+        meas = Measurement(trim.mach * (1 + 1e-3 * math.sin(0.1 * i)), 1e-3 * math.sin(0.05 * i),
+                           trim.alpha_rad + 0.01 * math.sin(0.2 * i), 0.0, trim.altitude_m + 3.0 * i,
+                           tuple(trim.eta_m), trim.elevator_rad, 0.9)
+        h_s = None if i % 17 == 3 else 0.01
+        out = a.output(meas, 10.5, 0.0) if h_s is None else a.advance(meas, 10.5, 0.0, h_s)
+        vec = b.advance_vector(meas, 10.5, 0.0, h_s)
+        law = out.law
+        expected = [law.elevator_cmd_rad, law.fuel_air_ratio_cmd, law.elevator_cmd_clipped_rad,
+                    law.fuel_air_ratio_cmd_clipped, law.alpha_ref_rad, law.q_ref_rad_s, law.delta_e_zeta_rad,
+                    law.delta_e_psi_rad, law.fuel_air_ratio_unconstrained, law.phi_lower_bound,
+                    law.phi_upper_bound, law.residual_4_79, law.iterations, law.flags, out.mach_ref_shaped,
+                    out.gamma_ref_shaped_rad, out.mach_command_limited, out.gamma_command_limited_rad,
+                    *out.disturbance, out.phi_upper_bound, out.ceiling_altitude_m, out.limit_flags]
+        assert vec[:24] == expected
+    assert a.get_state() == b.get_state()
+    x = (trim.mach, 0.0, trim.alpha_rad, 0.0, trim.altitude_m, tuple(trim.eta_m), trim.elevator_rad, 0.9)
+    for bad, match in ((Measurement(math.nan, *x[1:]), "mach=nan"), (Measurement(-1.0, *x[1:]), "must be > 0"),
+                       (Measurement(*x[:3], math.inf, *x[4:]), "q_rad_s=inf")):
+        with pytest.raises(ValueError, match=match):
+            b.advance_vector(bad, 10.5, 0.0, 0.01)
+    with pytest.raises(ValueError, match="mach_ref=nan"):
+        b.advance_vector(Measurement(*x), math.nan, 0.0, 0.01)
+    assert a.get_state() == b.get_state()
