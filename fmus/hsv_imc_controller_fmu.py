@@ -256,8 +256,10 @@ class HsvImcController(HsvSlave):
         internal state (initialization), else after advancing it over the step."""
         c = self._ctrl
         if self.limit_aware:
-            # the flat output vector (LimitAwareImc.advance_vector): no output objects per step
-            o = c.advance_vector(self._measurement(), self.mach_ref, self.gamma_ref_rad, step_size)
+            # the flat output vector (LimitAwareImc.step_vector): no output objects per step
+            o = c.step_vector(self.mach, self.flight_path_angle_rad, self.alpha_rad, self.pitch_rate_rad_s,
+                              self.altitude_m, self.eta1_m, self.eta2_m, self.eta3_m, self.elevator_rad,
+                              self.fuel_air_ratio, self.mach_ref, self.gamma_ref_rad, step_size)
             self._real_block[:_N_STEP_REALS] = (o[0], o[1], o[4], o[5], o[6], o[7], o[11], o[14], o[15],
                                                 o[16], o[17], o[18], o[19], o[20], o[10], o[22])
             self.limit_flags = int(o[23])

@@ -180,7 +180,7 @@ from ..atmosphere import ATMOSPHERE_CODES, parker_exponential_state, us1976_stat
 from ..cdm import (CdmModel, CdmTrim, cdm_derivatives, coefficient_groups, compact_coefficients,
                    compact_derivatives, trim_cdm)
 from ..errors import TrimError
-from ..jit import JIT_ENABLED, compile_kernel
+from ..jit import JIT_ENABLED
 from ..linear import jacobians, poles
 from ..state import N_STATES, STATE_NAMES, StateIndex
 from ..units import DEG, FT
@@ -605,7 +605,8 @@ class ImcController:
     jit : bool, optional
         Run :meth:`evaluate` compiled (numba, :mod:`hsv_components.jit`; the same functions as
         the plain-Python path, :func:`law_evaluate_at`).  Default: when numba is available
-        (:data:`hsv_components.jit.JIT_ENABLED`).  :meth:`evaluate_at` always runs in Python.
+        (:data:`hsv_components.jit.JIT_ENABLED`); True without numba raises ValueError.
+        :meth:`evaluate_at` always runs in Python.
     direct_solve : bool
         Exact variant: solve step 1 and 4.79 as one system first (:func:`_solve_exact_direct`,
         default); False runs the secant iteration of the thesis's algorithm at every call (for
@@ -661,6 +662,8 @@ class ImcController:
             raise ValueError(f"tol={tol!r} is not allowed: must be > 0")
         self.tol = float(tol)
         self.max_iterations = max(3, int(max_iterations))
+        if jit and not JIT_ENABLED:
+            raise ValueError("ImcController(jit=True): numba is not available (or HSV_COSIM_JIT=0)")
         self.jit = JIT_ENABLED if jit is None else bool(jit)
         self.direct_solve = bool(direct_solve)
         self._setup()

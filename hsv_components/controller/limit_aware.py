@@ -426,6 +426,28 @@ class LimitAwareImc:
         return self._run(meas, mach_ref, gamma_ref, h_s, _MODE_ADVANCE)
 
 
+    def step_vector(self, mach: float, gamma_rad: float, alpha_rad: float, q_rad_s: float,
+                    altitude_m: float, eta1_m: float, eta2_m: float, eta3_m: float,
+                    elevator_rad: float, fuel_air_ratio: float, mach_ref: float, gamma_ref: float,
+                    h_s: float | None) -> list:
+        """:meth:`advance_vector` with the measurements as scalars (the FMU's inputs as they
+        are; no :class:`Measurement` built on the compiled path)."""
+        kern = self._kern
+        if kern is not None and self._initialized:
+            try:
+                status = kern(self._ka, self.law._w, self._st, self._kp, self._kout, mach, gamma_rad,
+                              alpha_rad, q_rad_s, altitude_m, eta1_m, eta2_m, eta3_m, elevator_rad,
+                              fuel_air_ratio, mach_ref, gamma_ref, 0.0 if h_s is None else h_s,
+                              _MODE_OUTPUT if h_s is None else _MODE_ADVANCE)
+            except (ArithmeticError, ValueError, TypeError):
+                status = 1
+            if status == 0:
+                return self._kout.tolist()
+        return self.advance_vector(Measurement(mach, gamma_rad, alpha_rad, q_rad_s, altitude_m,
+                                               (eta1_m, eta2_m, eta3_m), elevator_rad, fuel_air_ratio),
+                                   mach_ref, gamma_ref, h_s)
+
+
 # ----------------------------------------------------------------------------------------
 # One step of the limit-aware law: one source, two bindings (plain Python and numba)
 # ----------------------------------------------------------------------------------------

@@ -3,7 +3,8 @@
 The fixture ``data/imc_trajectories.npz`` holds every output field and the internal states of
 69 recorded trajectories (15,121 calls), written by the plain-Python law of commit fd4104f,
 before the law's numerical core became one source with two bindings (``imc_trajectories.py``
-says how): the thesis law (both variants, saturation-aware on/off, moment cap on/off, calm and
+says how; a deliberate change of the law's numbers re-records it with that script, and says
+so): the thesis law (both variants, saturation-aware on/off, moment cap on/off, calm and
 jumping states, singular and saturated cases, the trim offset) and the limit-aware law
 (defaults, each of its parts switched off, the thesis variant, h = 0.05 s, zero steps, outputs
 without a step, the continuous form ``rhs``).
@@ -155,8 +156,9 @@ def test_a_custom_ceiling_or_engine_limit_runs_in_python_with_the_same_law(trim)
 
 @pytest.mark.parametrize("jit", [pytest.param(True, marks=needs_numba), False])
 def test_the_fmu_step_vector_equals_the_output_objects(trim, jit):
-    """LimitAwareImc.advance_vector (the FMU's step) gives advance's / output's values, and its
-    compiled fast path refuses what the checked path refuses, with the same error."""
+    """LimitAwareImc.advance_vector and step_vector (the FMU's step) give advance's / output's
+    values, and their compiled fast path refuses what the checked path refuses, with the same
+    error."""
     a, b = build_controller(jit=jit), build_controller(jit=jit)
     for i in range(120):
         meas = Measurement(trim.mach * (1 + 1e-3 * math.sin(0.1 * i)), 1e-3 * math.sin(0.05 * i),
@@ -164,7 +166,9 @@ def test_the_fmu_step_vector_equals_the_output_objects(trim, jit):
                            tuple(trim.eta_m), trim.elevator_rad, 0.9)
         h_s = None if i % 17 == 3 else 0.01
         out = a.output(meas, 10.5, 0.0) if h_s is None else a.advance(meas, 10.5, 0.0, h_s)
-        vec = b.advance_vector(meas, 10.5, 0.0, h_s)
+        vec = b.advance_vector(meas, 10.5, 0.0, h_s) if i % 2 else b.step_vector(
+            meas.mach, meas.gamma_rad, meas.alpha_rad, meas.q_rad_s, meas.altitude_m, *meas.eta_m,
+            meas.elevator_rad, meas.fuel_air_ratio, 10.5, 0.0, h_s)
         law = out.law
         expected = [law.elevator_cmd_rad, law.fuel_air_ratio_cmd, law.elevator_cmd_clipped_rad,
                     law.fuel_air_ratio_cmd_clipped, law.alpha_ref_rad, law.q_ref_rad_s, law.delta_e_zeta_rad,
@@ -179,6 +183,9 @@ def test_the_fmu_step_vector_equals_the_output_objects(trim, jit):
                        (Measurement(*x[:3], math.inf, *x[4:]), "q_rad_s=inf")):
         with pytest.raises(ValueError, match=match):
             b.advance_vector(bad, 10.5, 0.0, 0.01)
+        with pytest.raises(ValueError, match=match):
+            b.step_vector(bad.mach, bad.gamma_rad, bad.alpha_rad, bad.q_rad_s, bad.altitude_m, *bad.eta_m,
+                          bad.elevator_rad, bad.fuel_air_ratio, 10.5, 0.0, 0.01)
     with pytest.raises(ValueError, match="mach_ref=nan"):
         b.advance_vector(Measurement(*x), math.nan, 0.0, 0.01)
     assert a.get_state() == b.get_state()
