@@ -41,7 +41,7 @@ def _compare(recorded, got):
     for name, ref in recorded.items():
         new = got[name]
         assert new.shape == ref.shape, name
-        if not np.array_equal(new, ref):
+        if not np.array_equal(new.view(np.int64), ref.view(np.int64)):  # bits (-0.0 != 0.0)
             diff = np.abs(new - ref) / np.maximum(np.abs(ref), 1e-300)
             diff[new == ref] = 0.0
             differing.append(name)
