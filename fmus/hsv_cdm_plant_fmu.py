@@ -78,10 +78,10 @@ class HsvCdmPlant(PlantSlave):
                                    " out of range)")
         return x_new
 
-    def advance_adaptive(self, x, u, h_s, rtol, h_try_s):
+    def advance_adaptive(self, x, u, h_s, rtol, h_try_s, pair):
         from hsv_components.cdm import cdm_advance_adaptive
         self._checker.check_input(u[0], u[1])
-        x_new, h_next, _ = cdm_advance_adaptive(self._model, x, u, h_s, rtol=rtol, h_try_s=h_try_s)
+        x_new, h_next, _ = cdm_advance_adaptive(self._model, x, u, h_s, rtol=rtol, h_try_s=h_try_s, pair=pair)
         if not np.all(np.isfinite(x_new)):
             bad = [S(i).name.lower() for i in np.flatnonzero(~np.isfinite(x_new))]
             raise OutOfDomainError("cdm_state", math.nan, context="control design model step",

@@ -25,9 +25,9 @@ Parameters
 Equations
     x_dot = f(x, u) of :meth:`TruthModel.derivatives` (Eq. 2.1--2.6), integrated over each
     communication step h with u held by ``TruthModel.advance``: ceil(h / internal_step_max_s)
-    equal classical RK4 steps, landing exactly on t + h (``integrator = 0``, the default); or,
-    with ``integrator = 1``, by ``TruthModel.advance_adaptive``: Dormand-Prince 5(4) steps under
-    error control, at the tolerance of fmi2SetupExperiment or else ``integrator_rtol``
+    equal classical RK4 steps, landing exactly on t + h (``integrator = 0``); or, with
+    ``integrator = 1`` (the default), by ``TruthModel.advance_adaptive``: Dormand-Prince 5(4)
+    steps under error control (``integrator = 2``: Tsitouras 5(4), same control), at the tolerance of fmi2SetupExperiment or else ``integrator_rtol``
     (default 1e-8), landing exactly on t + h, the step-size memory part of the FMU state.  A step that leaves the envelope
     (Table 2.2), the input limits (Table 2.1) or a flow regime is refused: fmi2Discard, the
     state of the last successful step kept, ``stop_code``/``stop_reason`` set and logged.
@@ -70,8 +70,8 @@ class HsvTruthModelPlant(PlantSlave):
     def advance(self, x, u, h_s) -> np.ndarray:
         return self._model.advance(x, u, h_s, self.internal_step_max_s)
 
-    def advance_adaptive(self, x, u, h_s, rtol, h_try_s):
-        return self._model.advance_adaptive(x, u, h_s, rtol=rtol, h_try_s=h_try_s)[:2]
+    def advance_adaptive(self, x, u, h_s, rtol, h_try_s, pair):
+        return self._model.advance_adaptive(x, u, h_s, rtol=rtol, h_try_s=h_try_s, pair=pair)[:2]
 
     def evaluate(self, x, u):
         ld = self._model.loads(x, u)

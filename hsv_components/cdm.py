@@ -636,8 +636,8 @@ def _compile_cdm_kernel() -> dict:
     from .jit import compile_kernel
     bindings = dict(atmosphere.KERNEL_VARIANTS)
     bindings["model_derivatives"] = cdm_derivatives_aux
-    from .integrators import dopri54_advance
-    return compile_kernel([cdm_derivatives_flat, cdm_derivatives_aux, rk4_advance, dopri54_advance]
+    from .integrators import KERNEL_FUNCTIONS
+    return compile_kernel([cdm_derivatives_flat, cdm_derivatives_aux, rk4_advance, *KERNEL_FUNCTIONS]
                           + list(atmosphere.KERNEL_HELPERS), bindings, tag="cdm")
 
 
@@ -661,28 +661,30 @@ def cdm_advance(model: "CdmModel", x, u, h_s: float, h_max_s: float | None = Non
 
 
 def cdm_advance_adaptive(model: "CdmModel", x, u, h_s: float, rtol: float = 1e-8, h_try_s: float = 0.0,
-                         h_max_s: float | None = None) -> tuple[np.ndarray, float, tuple[int, int, int]]:
-    """The CDM state after ``h_s`` with ``u`` held by the error-controlled Dormand--Prince 5(4)
-    integrator (:func:`hsv_components.integrators.dopri54_advance`, the truth model's too);
+                         h_max_s: float | None = None, pair: str | None = None,
+                         ) -> tuple[np.ndarray, float, tuple[int, int, int]]:
+    """The CDM state after ``h_s`` with ``u`` held by the error-controlled embedded Runge--Kutta
+    integrator (:mod:`hsv_components.integrators`, the truth model's too;
+    ``pair`` a key of :data:`hsv_components.integrators.PAIRS`, default Dormand--Prince 5(4));
     returns (state, next step, (accepted, rejected, evaluations))."""
-    from .integrators import ADAPTIVE_H_MAX_S, adaptive_atol, bind_dopri54
+    from .integrators import ADAPTIVE_H_MAX_S, DEFAULT_PAIR, adaptive_atol, bind_pair, embedded_pair
     if not (h_s > 0.0 and math.isfinite(h_s)):
         raise ValueError(f"cdm_advance_adaptive: h_s={h_s!r} must be a finite number > 0")
     if not (0.0 < rtol < 1.0):
         raise ValueError(f"cdm_advance_adaptive: rtol={rtol!r} must be in (0, 1)")
+    tab = embedded_pair(DEFAULT_PAIR if pair is None else pair)
     h_max = ADAPTIVE_H_MAX_S if h_max_s is None else h_max_s
     atol = adaptive_atol(rtol)
     out = np.empty(N_STATES)
     if _CDM_KERNEL:
         stats = np.zeros(3)
-        h_next = _CDM_KERNEL["dopri54_advance"](model._k, model._k, np.array(x, dtype=float),
-                                                np.array(u, dtype=float), h_s, rtol, atol,
-                                                h_try_s, h_max, out, stats)
+        h_next = _CDM_KERNEL[tab.function](model._k, model._k, np.array(x, dtype=float),
+                                           np.array(u, dtype=float), h_s, rtol, atol, h_try_s, h_max, out, stats)
     else:
         res, stats = [0.0] * N_STATES, [0.0, 0.0, 0.0]
-        h_next = bind_dopri54(cdm_derivatives_aux)(model._k, None, [float(v) for v in x],
-                                                   [float(v) for v in u], h_s, rtol, atol.tolist(),
-                                                   h_try_s, h_max, res, stats)
+        h_next = bind_pair(cdm_derivatives_aux, tab.key)(model._k, None, [float(v) for v in x],
+                                                         [float(v) for v in u], h_s, rtol, atol.tolist(),
+                                                         h_try_s, h_max, res, stats)
         out[:] = res
     return out, float(h_next), (int(stats[0]), int(stats[1]), int(stats[2]))
 

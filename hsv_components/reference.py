@@ -8,11 +8,31 @@ right-hand side from the current plant state, the current reference commands and
 Table 2.1 applied to the command, :mod:`hsv_components.actuator`), whose positions drive the
 plant.
 
-Integration: scipy ``solve_ivp`` piecewise between command switches, at tight tolerance, with
-two integrators (DOP853 and Radau) whose difference is reported.  The envelope of Table 2.2 is
-watched by terminal events (the plant itself runs with ``check_envelope=False`` so that trial
-stages just beyond it do not raise); any other regime error of the plant ends the run with its
-message.  What was computed before a stop is kept.
+Integration (``simulate(method=...)``), piecewise between command switches, at the case's
+tolerance (rtol 1e-9):
+
+* by default the plants' own error-controlled integrator, one source with them: the stepping
+  function of :mod:`hsv_components.integrators` (``"dopri54"``, Dormand--Prince 5(4), the
+  plants' default; ``"tsit54"``, Tsitouras 5(4)) bound in plain Python to this closed loop,
+  with the time as an extra state (derivative 1) so that command ramps enter.  Each call lands
+  exactly on the next output time (or command switch) and the step-size memory carries on; the
+  envelope of Table 2.2 is checked at every output time and a crossing located by bisection to
+  :data:`EVENT_RESOLUTION_S` (1e-6 s; an excursion that leaves and re-enters the envelope
+  between two output times is not seen); a model error keeps every output row before it;
+* scipy ``solve_ivp`` (:data:`SCIPY_METHODS`: DOP853, Radau, LSODA, ...) as an independent
+  cross-check: chunks of :data:`CHUNK_S` evaluated on the output grid, the envelope watched by
+  scipy's terminal events.
+
+The plant runs with ``check_envelope=False`` so that trial stages just beyond the envelope do
+not raise; any other regime error of the plant ends the run with its message.  What was
+computed before a stop is kept.  Measured on :func:`thesis_mach_tracking` (2,200 s, output every
+0.05 s, limit-aware law; 2026-12-16, one run each on a shared 2-core machine): ``"dopri54"``
+839,702 right-hand-side evaluations in 88 s, ``"tsit54"`` 838,754 in 81 s, DOP853 703,316 in
+58 s; largest differences to DOP853 |dM| 1.5e-10, |dgamma| 7.3e-10 deg, |dalpha| 1.0e-8 deg
+(Dormand--Prince; Tsitouras 9.1e-11, 5.7e-10 deg, 7.2e-9 deg): both far below the master's
+targets (1e-3, 0.01 deg, 0.02 deg).  The default is slower (the 5th-order pair takes ~20 %
+more evaluations than the 8th-order DOP853 at this tolerance, landing on every output time ~15 %
+more, the Python stepping ~8 % of the time) but is the integrator the plants use.
 """
 from __future__ import annotations
 
@@ -25,6 +45,7 @@ from scipy.integrate import solve_ivp
 
 from .actuator import ELEVATOR, FUEL_AIR_RATIO, ActuatorChannel, channel_derivative
 from .errors import HsvError
+from .integrators import DEFAULT_PAIR, PAIRS, bind_pair
 from .params import VehicleParameters, default_parameters
 from .state import N_STATES, StateIndex
 from .trim import trim
@@ -39,7 +60,20 @@ FIRST_STEP_S = 1e-3
 CHUNK_S = 5.0
 #: a chunk whose integration meets a model error is integrated again in halves down to this
 #: length [s]: a run that stops on a model error keeps its rows up to at most this before it
+#: (scipy's methods; the project's keep every output row before the error)
 MIN_CHUNK_S = 0.01
+#: the project's error-controlled integrators (:data:`hsv_components.integrators.PAIRS`, the
+#: plants' stepping functions bound to the closed loop)
+PROJECT_METHODS = tuple(PAIRS)
+#: scipy ``solve_ivp`` methods, kept as independent cross-checks
+SCIPY_METHODS = ("DOP853", "Radau", "LSODA", "BDF", "RK45")
+#: the reference's default: the plants' default pair (one source with the plants)
+DEFAULT_METHOD = DEFAULT_PAIR
+#: an envelope crossing found on the output grid is located by bisection to this [s]
+EVENT_RESOLUTION_S = 1e-6
+#: largest step of the project's integrators in the reference [s] (their error control, not
+#: this bound, sets the step; the output grid bounds it anyway)
+PROJECT_MAX_STEP_S = CHUNK_S
 
 
 @dataclass(frozen=True)
@@ -256,25 +290,17 @@ def with_trim_offset(case: ReferenceCase, law, params: VehicleParameters | None 
                              loop.trim.elevator_rad, loop.trim.fuel_air_ratio)
 
 
-def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParameters | None = None,
-             controller=None) -> ReferenceResult:
-    """Integrate one case; see the module docstring."""
-    t0w = time.perf_counter()
-    loop = ClosedLoop(case, params, controller)
-    z = loop.initial_state()
-    switch = sorted({c.time_s for c in case.commands if 0.0 < c.time_s < case.stop_time_s})
-    edges = [0.0] + switch + [case.stop_time_s]
+def _integrate_scipy(loop: ClosedLoop, case: ReferenceCase, method: str, z, edges, grid, atol):
+    """scipy ``solve_ivp`` piecewise between the command switches, in chunks of at most
+    :data:`CHUNK_S` (integrated again in halves down to :data:`MIN_CHUNK_S` when one meets a
+    model error), terminal envelope events located by scipy."""
     # segments between command switches, cut into chunks so that a failure keeps what came before
     bounds = [0.0]
     for a, b in zip(edges[:-1], edges[1:]):
         n = max(1, int(math.ceil((b - a) / CHUNK_S)))
         bounds += [a + (b - a) * (i + 1) / n for i in range(n)]
         bounds[-1] = b
-    n_out = int(round(case.stop_time_s / case.output_interval_s))
-    grid = np.linspace(0.0, case.stop_time_s, n_out + 1)
     ts, zs = [], []
-    atol = case.atol_scale * np.array([100.0, 1e-2, 1e-2, 100.0, 1e-2] + [1e-2, 1.0] * 3 + [1e-2, 1e-2]
-                                      + [1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 100.0][:loop.n_controller])
     events = loop.envelope_events()
     stop_reason, completed = "stop time reached", True
     chunks = list(zip(bounds[:-1], bounds[1:]))
@@ -315,6 +341,129 @@ def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParamet
             tail = solve_ivp(loop.rhs, (sol.t[-1] if sol.t.size else a, b), z, method=method,
                              args=(cmd,), rtol=case.rtol, atol=atol, first_step=FIRST_STEP_S)
             z = tail.y[:, -1]
+    return ts, zs, stop_reason, completed
+
+
+def _integrate_project(loop: ClosedLoop, case: ReferenceCase, method: str, z, edges, grid, atol, extra):
+    """The plants' error-controlled pair ``method`` on the closed loop: piecewise between the
+    command switches, each call of the stepping function ending exactly on the next output
+    time (or switch), its step-size memory carried on within a segment; the envelope of Table
+    2.2 checked at every output time, a crossing located by bisection to
+    :data:`EVENT_RESOLUTION_S`; a model error keeps every output row before it."""
+    step_fn = _LOOP_STEPPERS[method]
+    n = loop.n_z
+    atol_t = atol.tolist() + [1.0]  # the time state: its error estimate is rounding
+    rtol = case.rtol
+    events = loop.envelope_events()
+    stats = [0.0, 0.0, 0.0]
+    ts, zs = [np.array([0.0])], [z.reshape(1, -1).copy()]
+    rows_t, rows_z = [], []
+    t, zl = 0.0, z.tolist()
+    stop_reason, completed = "stop time reached", True
+
+    def advance(z_from, t_from, h, h_try, cmd):
+        out = [0.0] * (n + 1)
+        h_next = step_fn(loop, cmd, z_from + [0.0], [t_from], h, rtol, atol_t, h_try, PROJECT_MAX_STEP_S,
+                         out, stats)
+        return out[:n], h_next
+
+    def outside(t_at, z_at):
+        za = np.array(z_at)
+        values = [ev(t_at, za) for ev in events]
+        worst = int(np.argmin(values))
+        return values[worst] < 0.0, events[worst].name
+
+    for a, b in zip(edges[:-1], edges[1:]):
+        cmd = loop.command(a)
+        eps = 1e-9 * max(1.0, abs(b))
+        pts = grid[(grid > t + eps) & (grid <= b + eps)]
+        targets = [(min(float(p), b), float(p)) for p in pts]  # (integrate to, record as)
+        if not targets or targets[-1][0] < b - eps:
+            targets.append((b, math.nan))  # a switch between output times: not recorded
+        h_try = FIRST_STEP_S
+        for target, t_row in targets:
+            h = target - t
+            if h <= 0.0:
+                continue
+            try:
+                z_new, h_next = advance(zl, t, h, h_try, cmd)
+            except HsvError as exc:
+                stop_reason = (f"plant or controller error at t={loop.last_t:.6g} s "
+                               f"(in a trial step after t={t:.6g} s): {exc}")
+                completed = False
+                break
+            except ValueError as exc:  # the step controller gave up
+                stop_reason, completed = f"integrator failed after t={t:.6g} s: {exc}", False
+                break
+            left, name = outside(target, z_new)
+            if left:  # bisect the crossing: [t, t + lo] inside, t + hi outside
+                lo, hi = 0.0, h
+                while hi - lo > EVENT_RESOLUTION_S:
+                    mid = 0.5 * (lo + hi)
+                    try:
+                        z_mid, _ = advance(zl, t, mid, h_try, cmd)
+                        left_mid, name_mid = outside(t + mid, z_mid)
+                    except HsvError:  # a trial stage beyond a regime limit: beyond the crossing
+                        left_mid, name_mid = True, name
+                    if left_mid:
+                        hi, name = mid, name_mid
+                    else:
+                        lo = mid
+                stop_reason = f"left the envelope at t={t + hi:.6g} s: {name}"
+                completed = False
+                break
+            t, zl, h_try = target, z_new, h_next
+            if t_row == t_row:
+                rows_t.append(t_row)
+                rows_z.append(z_new)
+        if not completed:
+            break
+    if rows_t:
+        ts.append(np.array(rows_t))
+        zs.append(np.array(rows_z))
+    extra["steps_accepted"], extra["steps_rejected"] = int(stats[0]), int(stats[1])
+    return ts, zs, stop_reason, completed
+
+
+def _loop_derivatives(loop, cmd, x, u, out) -> None:
+    """The closed loop in the integrators' ``f(k, aux, x, u, out)`` form: ``k`` the
+    :class:`ClosedLoop`, ``aux`` the command, ``x`` = [z, time since ``u[0]``] (the time as a
+    state with derivative 1, so that the autonomous stepping functions of the plants integrate
+    the command ramps too; the stages' times are exact up to rounding)."""
+    n = len(x) - 1
+    dz = loop.rhs(u[0] + x[n], np.array(x[:n]), cmd)
+    out[:n] = dz.tolist()
+    out[n] = 1.0
+
+
+#: the plants' stepping functions bound to the closed loop (plain Python: the controller is)
+_LOOP_STEPPERS = {key: bind_pair(_loop_derivatives, key) for key in PAIRS}
+
+
+def simulate(case: ReferenceCase, method: str = DEFAULT_METHOD, params: VehicleParameters | None = None,
+             controller=None) -> ReferenceResult:
+    """Integrate one case; see the module docstring.
+
+    ``method``: one of :data:`PROJECT_METHODS` (the plants' error-controlled pairs, default
+    ``"dopri54"``) or :data:`SCIPY_METHODS` (scipy ``solve_ivp``, the cross-check).
+    """
+    if method not in PROJECT_METHODS and method not in SCIPY_METHODS:
+        raise ValueError(f"simulate: method={method!r} is not allowed; the project's integrators "
+                         f"{', '.join(PROJECT_METHODS)} or scipy's {', '.join(SCIPY_METHODS)}")
+    t0w = time.perf_counter()
+    loop = ClosedLoop(case, params, controller)
+    z = loop.initial_state()
+    switch = sorted({c.time_s for c in case.commands if 0.0 < c.time_s < case.stop_time_s})
+    edges = [0.0] + switch + [case.stop_time_s]
+    n_out = int(round(case.stop_time_s / case.output_interval_s))
+    grid = np.linspace(0.0, case.stop_time_s, n_out + 1)
+    atol = case.atol_scale * np.array([100.0, 1e-2, 1e-2, 100.0, 1e-2] + [1e-2, 1.0] * 3 + [1e-2, 1e-2]
+                                      + [1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 100.0][:loop.n_controller])
+    extra: dict = {}
+    if method in PROJECT_METHODS:
+        ts, zs, stop_reason, completed = _integrate_project(loop, case, method, z, edges, grid, atol, extra)
+    else:
+        ts, zs, stop_reason, completed = _integrate_scipy(loop, case, method, z, edges, grid, atol)
     t = np.concatenate(ts) if ts else np.zeros(0)
     zz = np.vstack(zs) if zs else np.zeros((0, loop.n_z))
     travel_excess = 0.0
@@ -343,7 +492,7 @@ def simulate(case: ReferenceCase, method: str = "DOP853", params: VehicleParamet
                            q_ref_rad_s=qr, flags=fl, stop_reason=stop_reason, completed=completed,
                            method=method, rhs_evaluations=loop.evaluations,
                            wall_time_s=time.perf_counter() - t0w,
-                           extra={"actuator_travel_excess": travel_excess, "controller": ctrl_cols})
+                           extra={"actuator_travel_excess": travel_excess, "controller": ctrl_cols, **extra})
 
 
 # ---------------------------------------------------------------------------------------

@@ -70,8 +70,9 @@ from .atmosphere import (ATMOSPHERE_CODES, atmosphere_function, parker_exponenti
 from .constants import GAMMA_AIR, R_AIR_J_KG_K
 from .errors import EnvelopeError, InputLimitError, OutOfDomainError
 from .gasdynamics import oblique_shock
-from .integrators import (ADAPTIVE_H_MAX_S, ADAPTIVE_STATE_SCALE, DEFAULT_H_MAX_S, adaptive_atol,  # noqa: F401
-                          bind_dopri54, bind_rk4, dopri54_advance, rk4_advance, substeps)
+from .integrators import (ADAPTIVE_H_MAX_S, ADAPTIVE_STATE_SCALE, DEFAULT_H_MAX_S, DEFAULT_PAIR,  # noqa: F401
+                          KERNEL_FUNCTIONS, PAIRS, adaptive_atol, bind_pair, bind_rk4, embedded_pair,
+                          rk4_advance, substeps)
 from .jit import JIT_ENABLED, KernelDomainError, compile_kernel, error_hook_kernel
 from .params import VehicleParameters, default_parameters
 from .propulsion import scramjet
@@ -446,7 +447,7 @@ def truth_model_derivatives(c, cum, x, u, out) -> None:
 
 _KERNELS: dict = {}
 _PY_RK4 = bind_rk4(truth_model_derivatives)
-_PY_DOPRI54 = bind_dopri54(truth_model_derivatives)
+_PY_PAIRS = {key: bind_pair(truth_model_derivatives, key) for key in PAIRS}
 
 
 def _compiled_kernels() -> dict:
@@ -461,7 +462,7 @@ def _compiled_kernels() -> dict:
         funcs = list(gasdynamics.KERNEL_HELPERS) + list(atmosphere.KERNEL_HELPERS) + [
             aerodynamics.turn_flow, aerodynamics.plume_pressure_integrals,
             aerodynamics.skin_friction_stress, propulsion.scramjet, _interp,
-            truth_model_loads, truth_model_derivatives, rk4_advance, dopri54_advance]
+            truth_model_loads, truth_model_derivatives, rk4_advance, *KERNEL_FUNCTIONS]
         _KERNELS.update(compile_kernel(funcs, bindings, tag="truth_model"))
     return _KERNELS
 
@@ -590,7 +591,7 @@ class TruthModel:
         self._k_loads = kernels.get("truth_model_loads")
         self._k_deriv = kernels.get("truth_model_derivatives")
         self._k_rk4 = kernels.get("rk4_advance")
-        self._k_dopri54 = kernels.get("dopri54_advance")
+        self._k_pairs = {key: kernels.get(p.function) for key, p in PAIRS.items()} if kernels else {}
 
     # ------------------------------------------------------------------------------------
     def check_state(self, velocity_m_s: float, alpha_rad: float, altitude_m: float,
@@ -678,10 +679,13 @@ class TruthModel:
     __call__ = derivatives
 
     def advance_adaptive(self, x, u, h_s: float, rtol: float = 1e-8, h_try_s: float = 0.0,
-                         h_max_s: float = ADAPTIVE_H_MAX_S) -> tuple[np.ndarray, float, tuple[int, int, int]]:
-        """The state after ``h_s`` with ``u`` held by Dormand--Prince 5(4) steps under error
-        control (:func:`hsv_components.integrators.dopri54_advance`; absolute tolerance rtol x
-        :data:`ADAPTIVE_STATE_SCALE`), landing exactly on ``h_s``.
+                         h_max_s: float = ADAPTIVE_H_MAX_S, pair: str = DEFAULT_PAIR,
+                         ) -> tuple[np.ndarray, float, tuple[int, int, int]]:
+        """The state after ``h_s`` with ``u`` held by an embedded Runge--Kutta pair under error
+        control (``pair`` a key of :data:`hsv_components.integrators.PAIRS`: ``"dopri54"``,
+        Dormand--Prince 5(4), the default, :func:`~hsv_components.integrators.dopri54_advance`;
+        ``"tsit54"``, Tsitouras 5(4), :func:`~hsv_components.integrators.tsit54_advance`; absolute
+        tolerance rtol x :data:`ADAPTIVE_STATE_SCALE`), landing exactly on ``h_s``.
 
         Returns
         -------
@@ -694,22 +698,24 @@ class TruthModel:
             raise ValueError(f"advance_adaptive: h_s={h_s!r} must be a finite number > 0")
         if not (0.0 < rtol < 1.0):
             raise ValueError(f"advance_adaptive: rtol={rtol!r} must be in (0, 1)")
+        tab = embedded_pair(pair)
         atol = adaptive_atol(rtol)
-        if self._k_dopri54 is not None:
+        kernel = self._k_pairs.get(tab.key)
+        if kernel is not None:
             xa = np.array(x, dtype=float)
             ua = np.array(u, dtype=float)
             out = np.empty(N_STATES)
             stats = np.zeros(3)
             try:
-                h_next = self._k_dopri54(self._c_arr, self._cum_arr, xa, ua, h_s, rtol, atol,
-                                         h_try_s, h_max_s, out, stats)
+                h_next = kernel(self._c_arr, self._cum_arr, xa, ua, h_s, rtol, atol, h_try_s, h_max_s, out,
+                                stats)
                 return out, float(h_next), (int(stats[0]), int(stats[1]), int(stats[2]))
             except (KernelDomainError, ZeroDivisionError):
                 pass  # re-run in Python for the error that names the quantity
         out = [0.0] * N_STATES
         stats = [0.0, 0.0, 0.0]
-        h_next = _PY_DOPRI54(self._c, self._cum, [float(v) for v in x], [float(v) for v in u], h_s, rtol,
-                             atol.tolist(), h_try_s, h_max_s, out, stats)
+        h_next = _PY_PAIRS[tab.key](self._c, self._cum, [float(v) for v in x], [float(v) for v in u], h_s,
+                                    rtol, atol.tolist(), h_try_s, h_max_s, out, stats)
         return np.array(out), float(h_next), (int(stats[0]), int(stats[1]), int(stats[2]))
 
     def advance(self, x, u, h_s: float, h_max_s: float = DEFAULT_H_MAX_S) -> np.ndarray:

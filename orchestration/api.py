@@ -220,7 +220,7 @@ def run_scenario(path_or_name: str | Path, out_dir: str | Path | None = None, *,
 
 
 def run_reference(path_or_name: str | Path, out_dir: str | Path | None = None, *,
-                  method: str = "DOP853", **overrides) -> RunData:
+                  method: str = "dopri54", **overrides) -> RunData:
     """The scenario's commands through the monolithic reference (one ODE: truth model,
     actuators, controller), as ``hsv-cosim reference`` does; same result format as a run."""
     from .run import check_initial_conditions

@@ -613,7 +613,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="a scenario's commands through the monolithic reference, in the run result format")
     p.add_argument("scenario")
     p.add_argument("-o", "--output", default="results/reference_run", help="output folder")
-    p.add_argument("--method", default="DOP853", help="scipy solve_ivp method (default DOP853)")
+    p.add_argument("--method", default="dopri54", help="the reference's integrator: dopri54 (the plants' Dormand-Prince 5(4), default) or tsit54, or a scipy solve_ivp method (DOP853, Radau, LSODA, BDF, RK45) as a cross-check")
     p.set_defaults(func=cmd_reference)
     p = sub.add_parser("campaign", help="a robustness campaign: the scenario's [campaign] cases in parallel "
                        "(resumes an interrupted one)")

@@ -1,7 +1,8 @@
 """``hsv-cosim reference-thesis``: the thesis's scenario through the monolithic reference.
 
-Runs :func:`hsv_components.reference.thesis_mach_tracking` with DOP853 (and LSODA as the
-independent check), the Table 4.3 gains as their own case, and writes the metrics (JSON), the
+Runs :func:`hsv_components.reference.thesis_mach_tracking` with the reference's default
+integrator (the plants' Dormand--Prince 5(4), :data:`hsv_components.reference.DEFAULT_METHOD`)
+and scipy's DOP853 as the independent check, the Table 4.3 gains as their own case, and writes the metrics (JSON), the
 time histories (.npz) and plots like thesis Figs. 4.6, 4.8 and 4.9 to the output folder.
 """
 from __future__ import annotations
@@ -18,7 +19,7 @@ def run_thesis_reference(out_dir: Path, variant: str = "exact", check: bool = Tr
                          limit_aware: bool = True) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     case = ref.thesis_mach_tracking(variant=variant, limit_aware=limit_aware)
-    main = ref.simulate(case, method="DOP853")
+    main = ref.simulate(case)
     record = {
         "case": case.name, "variant": variant, "limit_aware": limit_aware, "method": main.method,
         "stop_reason": main.stop_reason, "completed": main.completed,
@@ -29,7 +30,7 @@ def run_thesis_reference(out_dir: Path, variant: str = "exact", check: bool = Tr
         "actuator_travel_excess": main.extra.get("actuator_travel_excess"),
     }
     if check:
-        other = ref.simulate(case, method="LSODA")
+        other = ref.simulate(case, method="DOP853")
         record["integrator_agreement"] = ref.compare(main, other)
         record["integrator_agreement"]["wall_time_s"] = [main.wall_time_s, other.wall_time_s]
     gains = ref.simulate(ref.thesis_gains_case(variant=variant))

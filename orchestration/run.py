@@ -708,9 +708,10 @@ def reference_columns(res, names: dict[str, str]) -> dict[str, Any]:
     return cols
 
 
-def run_reference(path: str | Path, out_dir: str | Path, method: str = "DOP853") -> RunResult:
+def run_reference(path: str | Path, out_dir: str | Path, method: str = "dopri54") -> RunResult:
     """The scenario's commands through the monolithic reference
-    (:func:`hsv_components.reference.simulate`, see :func:`reference_setup`), written in the
+    (:func:`hsv_components.reference.simulate`, see :func:`reference_setup`; ``method``: the
+    plants' ``"dopri54"`` (the default) or ``"tsit54"``, or a scipy method such as ``"DOP853"``), written in the
     result format of a run (CSV/.npz with the same column names, metadata.json), so that
     ``hsv-cosim compare`` and ``hsv-cosim plot`` work on it.  Columns of the scenario's
     output selection the reference has no counterpart for are listed in the metadata.

@@ -192,10 +192,12 @@ def plant_variables(model_kind: str, choking: VarSpec | None,
              " ceil(h / internal_step_max_s) equal steps landing exactly on its end",
              start=DEFAULT_INTERNAL_STEP_MAX_S, min=1e-6, max=INTERNAL_STEP_MAX_LIMIT_S),
         integer("integrator", "parameter", "1: Dormand-Prince 5(4) under error control (the"
-                " default), tolerance integrator_rtol unless fmi2SetupExperiment gives one; 0:"
-                " fixed-substep RK4, ceil(h / internal_step_max_s) equal steps",
-                start=INTEGRATOR_DOPRI54, min=INTEGRATOR_RK4, max=INTEGRATOR_DOPRI54),
-        real("integrator_rtol", "parameter", "relative tolerance of integrator 1 when the host gives"
+                " default), tolerance integrator_rtol unless fmi2SetupExperiment gives one; 2:"
+                " Tsitouras 5(4) under the same error control (about 10 % fewer evaluations for"
+                " the same error, benchmarks/bench_integrators.py); 0: fixed-substep RK4,"
+                " ceil(h / internal_step_max_s) equal steps",
+                start=INTEGRATOR_DOPRI54, min=INTEGRATOR_RK4, max=INTEGRATOR_TSIT54),
+        real("integrator_rtol", "parameter", "relative tolerance of integrators 1 and 2 when the host gives"
              " none in fmi2SetupExperiment (absolute: rtol x the state's typical magnitudes)",
              start=DEFAULT_INTEGRATOR_RTOL, min=1e-14, max=1e-2),
     ]
@@ -243,7 +245,10 @@ def vehicle_parameters(json_text: str, flexible: bool,
 
 
 #: the plant's ``integrator`` parameter: fixed-substep RK4, or error-controlled Dormand-Prince 5(4)
-INTEGRATOR_RK4, INTEGRATOR_DOPRI54 = 0, 1
+#: or Tsitouras 5(4)
+INTEGRATOR_RK4, INTEGRATOR_DOPRI54, INTEGRATOR_TSIT54 = 0, 1, 2
+#: the error-controlled integrators: ``integrator`` value -> pair of hsv_components.integrators.PAIRS
+ADAPTIVE_INTEGRATORS = {INTEGRATOR_DOPRI54: "dopri54", INTEGRATOR_TSIT54: "tsit54"}
 #: ``integrator_rtol``'s default (the tolerance when the host gives none)
 DEFAULT_INTEGRATOR_RTOL = 1e-8
 
@@ -306,19 +311,21 @@ class PlantSlave(HsvSlave):
 
     def _advance(self, x: np.ndarray, u: tuple[float, float], h_s: float) -> np.ndarray:
         """One communication step with the chosen integrator (its step memory kept)."""
-        if self.integrator == INTEGRATOR_DOPRI54:
-            x_new, self._h_next = self.advance_adaptive(x, u, h_s, self.rtol, self._h_next)
+        pair = ADAPTIVE_INTEGRATORS.get(self.integrator)
+        if pair is not None:
+            x_new, self._h_next = self.advance_adaptive(x, u, h_s, self.rtol, self._h_next, pair)
             return x_new
         return self.advance(x, u, h_s)
 
-    def advance_adaptive(self, x, u, h_s, rtol, h_try_s):
-        """(state, next step to try) by the error-controlled integrator (raises OutOfDomainError)."""
+    def advance_adaptive(self, x, u, h_s, rtol, h_try_s, pair):
+        """(state, next step to try) by the error-controlled integrator ``pair`` (a key of
+        hsv_components.integrators.PAIRS; raises OutOfDomainError)."""
         raise NotImplementedError
 
     def initialize(self) -> None:
-        if self.integrator not in (INTEGRATOR_RK4, INTEGRATOR_DOPRI54):
+        if self.integrator != INTEGRATOR_RK4 and self.integrator not in ADAPTIVE_INTEGRATORS:
             raise ValueError(f"{self.instance_name}: integrator={self.integrator!r} is not allowed:"
-                             " 0 (RK4) or 1 (Dormand-Prince 5(4))")
+                             " 0 (RK4), 1 (Dormand-Prince 5(4)) or 2 (Tsitouras 5(4))")
         rtol = self.rtol
         if not (1e-14 <= rtol <= 1e-2):
             raise ValueError(f"{self.instance_name}: the integrator's relative tolerance {rtol!r}"

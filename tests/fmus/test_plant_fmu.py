@@ -231,9 +231,10 @@ def test_real_outputs_read_in_any_order_or_subset_agree(open_fmu, truth_trim):
 
 
 def test_the_error_controlled_integrator_tracks_rk4_takes_the_hosts_tolerance_and_restores_exactly(open_fmu):
-    """integrator = 1 (Dormand-Prince 5(4)): close to the fixed-substep RK4 over 0.5 s of an
-    elevator step, looser with a looser fmi2SetupExperiment tolerance, bit-identical after a
-    state restore (the step-size memory is part of the state); the same in the CDM plant."""
+    """integrator = 1 (Dormand-Prince 5(4)) and 2 (Tsitouras 5(4)): close to the fixed-substep
+    RK4 over 0.5 s of an elevator step, looser with a looser fmi2SetupExperiment tolerance,
+    bit-identical after a state restore (the step-size memory is part of the state); the same
+    in the CDM plant."""
     names = ("velocity_m_s", "alpha_rad", "pitch_rate_rad_s", "altitude_m", "eta1_m")
 
     def run(integrator, h, tolerance=None, fmu=PLANT):
@@ -261,13 +262,16 @@ def test_the_error_controlled_integrator_tracks_rk4_takes_the_hosts_tolerance_an
     tight = np.max(np.abs(run(1, 0.05) - fine) / scale)
     loose = np.max(np.abs(run(1, 0.05, tolerance=1e-5) - fine) / scale)
     assert tight < 1e-7 and tight < loose < 1e-4  # measured 2.8e-9 and, at 1e-6, 3.3e-7
+    tsit = run(2, 0.05)
+    assert np.max(np.abs(tsit - fine) / scale) < 1e-7 and not np.array_equal(tsit, run(1, 0.05))
     cdm_fine = run(0, 0.0005, fmu=CDM_PLANT)
-    cdm = np.max(np.abs(run(1, 0.05, fmu=CDM_PLANT) - cdm_fine) / np.maximum(np.abs(cdm_fine), 1e-3))
-    assert cdm < 1e-7
+    for integrator in (1, 2):
+        cdm = np.max(np.abs(run(integrator, 0.05, fmu=CDM_PLANT) - cdm_fine) / np.maximum(np.abs(cdm_fine), 1e-3))
+        assert cdm < 1e-7
     p = open_fmu(PLANT)
     p.fmu.setupExperiment(startTime=0.0)
-    p.set(integrator=2)
+    p.set(integrator=3)
     p.fmu.enterInitializationMode()
     with pytest.raises(FMICallException):
         p.fmu.exitInitializationMode()
-    assert "integrator=2 is not allowed" in p.text()
+    assert "integrator=3 is not allowed" in p.text()
