@@ -27,10 +27,12 @@ Equations
     communication step h with u held by ``TruthModel.advance``: ceil(h / internal_step_max_s)
     equal classical RK4 steps, landing exactly on t + h (``integrator = 0``); or, with
     ``integrator = 1`` (the default), by ``TruthModel.advance_adaptive``: Dormand-Prince 5(4)
-    steps under error control (``integrator = 2``: Tsitouras 5(4), same control), at the tolerance of fmi2SetupExperiment or else ``integrator_rtol``
-    (default 1e-8), landing exactly on t + h, the step-size memory part of the FMU state.  A step that leaves the envelope
-    (Table 2.2), the input limits (Table 2.1) or a flow regime is refused: fmi2Discard, the
-    state of the last successful step kept, ``stop_code``/``stop_reason`` set and logged.
+    steps under error control (``integrator = 2``: Tsitouras 5(4), same control), at the
+    tolerance of fmi2SetupExperiment or else ``integrator_rtol`` (default 1e-8), landing
+    exactly on t + h, the step-size memory part of the FMU state.  A step that leaves the
+    envelope (Table 2.2), the input limits (Table 2.1) or a flow regime is refused:
+    fmi2Discard, the state of the last successful step kept, ``stop_code``/``stop_reason`` set
+    and logged.
 """
 from __future__ import annotations
 
