@@ -27,13 +27,14 @@ The plant runs with ``check_envelope=False`` so that trial stages just beyond th
 not raise; any other regime error of the plant ends the run with its message.  What was
 computed before a stop is kept.  Measured on :func:`thesis_mach_tracking` (2,200 s, output every
 0.05 s, limit-aware law; 2026-12-16, on a 2-core machine shared with other jobs): ``"dopri54"``
-839,702 right-hand-side evaluations in 88 s (85 s in a busier session), ``"tsit54"`` 838,754 in
-81 s, DOP853 703,316 in 58 s (105 s in the busier session); largest differences to DOP853 |dM| 1.5e-10, |dgamma| 7.3e-10 deg, |dalpha| 1.0e-8 deg
-(Dormand--Prince; Tsitouras 9.1e-11, 5.7e-10 deg, 7.2e-9 deg): both far below the master's
-targets (1e-3, 0.01 deg, 0.02 deg).  The default takes 1.19x DOP853's evaluations (the
-5th-order pair ~18 % more than the 8th-order one at this tolerance, landing on every output time
-~17 % more; the Python stepping is ~8 % of the time) and up to 1.5x its wall time, but it is the
-integrator the plants use; DOP853 stays one argument away.
+839,702 right-hand-side evaluations in 82.0 s against DOP853's 703,316 in 65.6 s back to back
+(``hsv-cosim reference-thesis``; 88 and 85 s against 58 and 105 s in separate sessions),
+``"tsit54"`` 838,754 in 81 s; largest differences to DOP853 |dM| 1.5e-10, |dgamma| 7.3e-10
+deg, |dalpha| 1.0e-8 deg (Dormand--Prince; Tsitouras 9.1e-11, 5.7e-10 deg, 7.2e-9 deg): far
+below the master's targets (1e-3, 0.01 deg, 0.02 deg).  The default takes 1.19x DOP853's
+evaluations (the 5th-order pair ~18 % more than the 8th-order one at this tolerance, landing
+on every output time ~17 % more; the Python stepping is ~8 % of the time) and 1.25x its wall
+time, but it is the integrator the plants use; DOP853 stays one argument away.
 """
 from __future__ import annotations
 
