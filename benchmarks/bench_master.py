@@ -78,7 +78,7 @@ REAL_TIME_TARGET = 300.0
 FIXED_RATIO_TARGET = 2.5
 #: tolerances of the monolithic integrators tried for the physical limit, loose to tight
 LIMIT_RTOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
-LIMIT_METHODS = ("RK45", "DOP853")
+LIMIT_METHODS = ("dopri54", "RK45", "DOP853")
 
 
 def log(msg: str) -> None:
