@@ -21,8 +21,8 @@ from __future__ import annotations
 import math
 
 from .constants import GAMMA_AIR, R_AIR_J_KG_K, SUTHERLAND_BETA, SUTHERLAND_S_K
-from .gasdynamics import (max_prandtl_meyer_angle_rad, oblique_shock, prandtl_meyer_angle_rad,
-                          prandtl_meyer_expansion)
+from .gasdynamics import (max_prandtl_meyer_angle_rad, oblique_shock_flow, prandtl_meyer_angle_rad,
+                          prandtl_meyer_expansion_from_angle)
 
 _G = GAMMA_AIR
 _NU_MAX = max_prandtl_meyer_angle_rad(GAMMA_AIR)
@@ -55,12 +55,12 @@ def turn_flow(mach: float, turn_rad: float) -> tuple[float, float, float]:
         When the compression is too strong for an attached shock.
     """
     if turn_rad > 0.0:
-        _, m2, pr, tr = oblique_shock(mach, turn_rad)
-        return m2, pr, tr
+        return oblique_shock_flow(mach, turn_rad)
     if turn_rad < 0.0:
-        if -turn_rad >= _NU_MAX - prandtl_meyer_angle_rad(mach):
+        nu1 = prandtl_meyer_angle_rad(mach)  # once: for the vacuum limit and the expansion
+        if -turn_rad >= _NU_MAX - nu1:
             return math.inf, 0.0, 0.0
-        return prandtl_meyer_expansion(mach, -turn_rad)
+        return prandtl_meyer_expansion_from_angle(mach, nu1, -turn_rad)
     return mach, 1.0, 1.0
 
 

@@ -65,12 +65,14 @@ __all__ = [
     "max_deflection_rad",
     "oblique_shock_wave_angle_rad",
     "oblique_shock",
+    "oblique_shock_flow",
     "oblique_shock_density_ratio",
     "oblique_shock_total_pressure_ratio",
     "prandtl_meyer_angle_rad",
     "max_prandtl_meyer_angle_rad",
     "mach_from_prandtl_meyer_angle",
     "prandtl_meyer_expansion",
+    "prandtl_meyer_expansion_from_angle",
     "rayleigh_total_temperature_ratio",
     "rayleigh_pressure_ratio",
     "rayleigh_temperature_ratio",
@@ -752,6 +754,16 @@ def _oblique_shock_core(mach: float, deflection_rad: float,
     Returns NaNs when the shock is detached (the kernel-compatible core; see
     :mod:`hsv_components.jit`).
     """
+    tb, m2, p21, t21 = _oblique_shock_tan_core(mach, deflection_rad, gamma)
+    return atan(tb), m2, p21, t21
+
+
+def _oblique_shock_tan_core(mach: float, deflection_rad: float,
+                            gamma: float) -> tuple[float, float, float, float]:
+    """:func:`_oblique_shock_core` with tan(beta) in place of beta: ``(tan_beta, M2, p2/p1,
+    T2/T1)``.  The callers that need only the downstream state (:func:`oblique_shock_flow`)
+    save the arctangent (a compiled caller does not inline the core, so the unused atan of
+    the wave angle would otherwise be evaluated)."""
     gp1 = gamma + 1.0
     k = 0.5 * (gamma - 1.0)
     m2 = mach * mach
@@ -778,7 +790,18 @@ def _oblique_shock_core(mach: float, deflection_rad: float,
     d = 1.0 + tb2  # 1/cos^2 beta; M1n^2 = M1^2 tb2/d
     p21 = 1.0 + 2.0 * gamma / gp1 * (mm * tb2 - 1.0) / d
     t21 = p21 * (2.0 * d / (m2 * tb2) + gamma - 1.0) / gp1
-    return atan(tb), sqrt((a1 / t21 - 1.0) / k), p21, t21
+    return tb, sqrt((a1 / t21 - 1.0) / k), p21, t21
+
+
+def oblique_shock_flow(mach: float, deflection_rad: float,
+                       gamma: float = GAMMA_AIR) -> tuple[float, float, float]:
+    """The flow behind the weak oblique shock: ``(mach_downstream, p2/p1, T2/T1)``.
+
+    The last three values of :func:`oblique_shock` (bit for bit, the same errors), without the
+    wave angle; compiled (:data:`KERNEL_VARIANTS`) it skips the wave angle's arctangent.
+    """
+    _, m2, pr, tr = oblique_shock(mach, deflection_rad, gamma)
+    return m2, pr, tr
 
 
 def oblique_shock_wave_angle_rad(mach: float, deflection_rad: float,
@@ -1099,6 +1122,13 @@ def _pm_expansion_core(mach: float, turn_rad: float, gamma: float, c: float,
     0 < turn < nu_max - nu(M1) (``c``, ``nu_max`` as in :func:`_pm_inverse`)."""
     x = sqrt((mach - 1.0) * (mach + 1.0))
     nu1 = c * atan(x / c) - atan(x)
+    return _pm_expansion_from_angle_core(mach, nu1, turn_rad, gamma, c, nu_max)
+
+
+def _pm_expansion_from_angle_core(mach: float, nu1: float, turn_rad: float, gamma: float, c: float,
+                                  nu_max: float) -> tuple[float, float, float]:
+    """:func:`_pm_expansion_core` with nu(M1) = ``nu1`` given (the expression of
+    :func:`prandtl_meyer_angle_rad`, so that the result is the same to the bit)."""
     nu2 = nu1 + turn_rad
     if not (0.0 < turn_rad and nu2 < nu_max):
         if turn_rad == 0.0:
@@ -1108,6 +1138,20 @@ def _pm_expansion_core(mach: float, turn_rad: float, gamma: float, c: float,
     k = 0.5 * (gamma - 1.0)
     t21 = (1.0 + k * mach * mach) / (1.0 + k * m_out * m_out)
     return m_out, t21 ** (gamma / (gamma - 1.0)), t21
+
+
+def prandtl_meyer_expansion_from_angle(mach: float, nu1_rad: float, turn_rad: float,
+                                       gamma: float = GAMMA_AIR) -> tuple[float, float, float]:
+    """:func:`prandtl_meyer_expansion` when ``nu1_rad`` = :func:`prandtl_meyer_angle_rad`
+    (mach, gamma) is already known (the caller's check against the vacuum limit needs it): the
+    same result to the bit and the same errors, without evaluating nu(M1) a second time.
+    """
+    if gamma == GAMMA_AIR and 1.0 <= mach <= MACH_MAX:
+        result = _pm_expansion_from_angle_core(mach, nu1_rad, turn_rad, gamma, _PM_C_AIR,
+                                               _PM_NU_MAX_AIR)
+        if result[0] == result[0]:
+            return result
+    return prandtl_meyer_expansion(mach, turn_rad, gamma)  # other gammas, or the error
 
 
 # ---------------------------------------------------------------------------------------
@@ -1366,6 +1410,16 @@ def _kernel_oblique_shock(mach: float, deflection_rad: float,
     return _oblique_shock_core(mach, deflection_rad, gamma)
 
 
+def _kernel_oblique_shock_flow(mach: float, deflection_rad: float,
+                               gamma: float = GAMMA_AIR) -> tuple[float, float, float]:
+    if not (1.0 < mach <= MACH_MAX and 1.0e-100 < deflection_rad < _HALF_PI):
+        if 1.0 < mach <= MACH_MAX and 0.0 <= deflection_rad <= 1.0e-100:
+            return mach, 1.0, 1.0
+        return _NAN, _NAN, _NAN
+    _, m2, pr, tr = _oblique_shock_tan_core(mach, deflection_rad, gamma)
+    return m2, pr, tr
+
+
 def _kernel_prandtl_meyer_angle_rad(mach: float, gamma: float = GAMMA_AIR) -> float:
     if not (1.0 <= mach <= MACH_MAX):
         return _NAN
@@ -1380,6 +1434,14 @@ def _kernel_prandtl_meyer_expansion(mach: float, turn_rad: float,
         return _NAN, _NAN, _NAN
     c = sqrt((gamma + 1.0) / (gamma - 1.0))
     return _pm_expansion_core(mach, turn_rad, gamma, c, (c - 1.0) * _HALF_PI)
+
+
+def _kernel_prandtl_meyer_expansion_from_angle(mach: float, nu1_rad: float, turn_rad: float,
+                                               gamma: float = GAMMA_AIR) -> tuple[float, float, float]:
+    if not (1.0 <= mach <= MACH_MAX):
+        return _NAN, _NAN, _NAN
+    c = sqrt((gamma + 1.0) / (gamma - 1.0))
+    return _pm_expansion_from_angle_core(mach, nu1_rad, turn_rad, gamma, c, (c - 1.0) * _HALF_PI)
 
 
 def _kernel_mach_after_area_change(mach_in: float, area_ratio_out_in: float,
@@ -1399,13 +1461,16 @@ def _kernel_rayleigh_heat_addition(mach_in: float, total_temperature_ratio_out_i
 #: Public name -> kernel variant, for :func:`hsv_components.jit.compile_kernel`.
 KERNEL_VARIANTS = {
     "oblique_shock": _kernel_oblique_shock,
+    "oblique_shock_flow": _kernel_oblique_shock_flow,
     "prandtl_meyer_angle_rad": _kernel_prandtl_meyer_angle_rad,
     "prandtl_meyer_expansion": _kernel_prandtl_meyer_expansion,
+    "prandtl_meyer_expansion_from_angle": _kernel_prandtl_meyer_expansion_from_angle,
     "mach_after_area_change": _kernel_mach_after_area_change,
     "rayleigh_heat_addition": _kernel_rayleigh_heat_addition,
 }
 #: Check-free helpers the kernel variants call (compiled along with them).
-KERNEL_HELPERS = (_oblique_shock_core, _max_deflection_core, _pm_expansion_core, _pm_inverse,
+KERNEL_HELPERS = (_oblique_shock_core, _oblique_shock_tan_core, _max_deflection_core,
+                  _pm_expansion_core, _pm_expansion_from_angle_core, _pm_inverse,
                   _area_change_core, _mach_from_log_area, _area_hyperbola_constants,
                   _rayleigh_heat_core,
                   _rayleigh_mach_squared)

@@ -41,6 +41,11 @@ if os.environ.get("HSV_COSIM_JIT", "1").strip().lower() not in ("0", "false", "n
 JIT_ENABLED: bool = numba is not None
 
 
+#: a function may carry extra ``numba.njit`` options for :func:`compile_kernel` in this
+#: attribute (e.g. ``{"inline": "always"}``: inlined into its compiled callers at numba's IR level)
+KERNEL_OPTIONS_ATTRIBUTE = "kernel_njit_options"
+
+
 class KernelDomainError(ValueError):
     """Raised by the compiled error hook; the models catch it and re-run in plain Python."""
 
@@ -95,7 +100,7 @@ def compile_kernel(functions: Iterable[Callable], bindings: dict[str, Callable],
         rebound = types.FunctionType(func.__code__, ns, func.__name__, func.__defaults__,
                                      func.__closure__)
         rebound.__qualname__ = f"{func.__qualname__}__{tag}"
-        compiled = numba.njit(cache=True)(rebound)
+        compiled = numba.njit(cache=True, **getattr(func, KERNEL_OPTIONS_ATTRIBUTE, {}))(rebound)
         table[name] = compiled
         table.setdefault(func.__name__, compiled)  # its own name, for its callers
     for ns in namespaces.values():  # every namespace sees every compiled function

@@ -25,7 +25,7 @@ import math
 
 from .constants import CP_AIR_J_KG_K, GAMMA_AIR, R_AIR_J_KG_K
 from .errors import ThermalChokingError
-from .gasdynamics import mach_after_area_change, oblique_shock, rayleigh_heat_addition
+from .gasdynamics import mach_after_area_change, oblique_shock_flow, rayleigh_heat_addition
 
 _G = GAMMA_AIR
 _GM1H = 0.5 * (GAMMA_AIR - 1.0)
@@ -78,7 +78,7 @@ def scramjet(mach_b: float, pressure_b_Pa: float, temperature_b_K: float, mass_f
     """
     # inlet turning shock (b -> 1)
     if inlet_turn_rad > 0.0:
-        _, m1, pr, tr = oblique_shock(mach_b, inlet_turn_rad)
+        m1, pr, tr = oblique_shock_flow(mach_b, inlet_turn_rad)
         p1 = pressure_b_Pa * pr
         t1 = temperature_b_K * tr
     else:
@@ -94,7 +94,9 @@ def scramjet(mach_b: float, pressure_b_Pa: float, temperature_b_K: float, mass_f
     f1 = 1.0 + _GM1H * m1 * m1
     f2 = 1.0 + _GM1H * m2 * m2
     t2 = t1 * f1 / f2
-    p2 = p1 * (f1 / f2) ** _EXP_P
+    r12 = f1 / f2
+    # 1 ** y is exactly 1: without diffusion (A2/A1 = 1, the calibrated engine) no power is needed
+    p2 = p1 * r12 ** _EXP_P if r12 != 1.0 else p1
     # combustor (2 -> 3), Rayleigh
     fuel = stoich_fuel_air_ratio * fuel_air_ratio
     tt2 = t2 * f2

@@ -60,7 +60,9 @@ Assumptions the literature leaves open are listed in ``docs/truth_model.md``.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
+from dataclasses import fields as dataclass_fields
 
 import numpy as np
 
@@ -72,7 +74,9 @@ from .errors import EnvelopeError, InputLimitError, OutOfDomainError
 from .gasdynamics import oblique_shock
 from .integrators import (ADAPTIVE_H_MAX_S, ADAPTIVE_STATE_SCALE, DEFAULT_H_MAX_S, adaptive_atol,  # noqa: F401
                           bind_dopri54, bind_rk4, dopri54_advance, rk4_advance, substeps)
-from .jit import JIT_ENABLED, KernelDomainError, compile_kernel, error_hook_kernel
+from .jit import (JIT_ENABLED, KERNEL_OPTIONS_ATTRIBUTE, KernelDomainError, compile_kernel,
+                  error_hook_kernel)
+from .kernel_layout import FieldLayout
 from .params import VehicleParameters, default_parameters
 from .propulsion import scramjet
 from .state import N_STATES, InputIndex, StateIndex
@@ -84,6 +88,23 @@ _N_PLUME_NODES = 6
 #: Tolerance on the input limits: finite-difference linearization at a trim exactly on a
 #: limit may step this far beyond it.
 INPUT_LIMIT_TOLERANCE = 1e-6
+
+
+# ---------------------------------------------------------------------------------------
+# The result layout: the kernel returns the named tuple KernelLoads (numba compiles named
+# tuples to plain structs, so a field is read by name at no cost); TruthModelLoads is the
+# public record made from it (the three modal forces as one tuple).
+# ---------------------------------------------------------------------------------------
+#: the kernel's results, in order (SI, per unit width)
+LOAD_FIELDS = ("thrust_N_m", "lift_N_m", "drag_N_m", "pitch_moment_N_m_m", "modal_force_1_m_s2",
+               "modal_force_2_m_s2", "modal_force_3_m_s2", "mach", "dynamic_pressure_Pa",
+               "speed_of_sound_m_s", "bow_shock_angle_rad", "cowl_lip_x_m", "capture_height_m",
+               "mass_flow_kg_s_m", "choking_ratio", "combustor_mach", "nozzle_exit_mach",
+               "nozzle_exit_pressure_Pa", "force_x_forward_N_m", "force_z_up_N_m")
+KernelLoads = namedtuple("KernelLoads", LOAD_FIELDS)
+#: number of values returned by the loads kernel
+N_LOADS = len(LOAD_FIELDS)
+_MODAL_FORCE_FIELDS = ("modal_force_1_m_s2", "modal_force_2_m_s2", "modal_force_3_m_s2")
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,44 +131,76 @@ class TruthModelLoads:
     force_x_forward_N_m: float
     force_z_up_N_m: float
 
+    @classmethod
+    def from_kernel(cls, r) -> "TruthModelLoads":
+        """The record of the kernel's :class:`KernelLoads` (or of its values in the order of
+        :data:`LOAD_FIELDS`); the fields are matched by name (:func:`_modal_slice`)."""
+        return cls(*r[:_MODAL_SLICE.start], r[_MODAL_SLICE], *r[_MODAL_SLICE.stop:])
 
 
+def _modal_slice() -> slice:
+    """Where the modal forces sit in :data:`LOAD_FIELDS`; checks that every other field of
+    :class:`TruthModelLoads` has the kernel field of its name at its position."""
+    start = LOAD_FIELDS.index(_MODAL_FORCE_FIELDS[0])
+    modal = slice(start, start + len(_MODAL_FORCE_FIELDS))
+    public = [f.name for f in dataclass_fields(TruthModelLoads)]
+    expected = list(LOAD_FIELDS[:modal.start]) + ["modal_force_m_s2"] + list(LOAD_FIELDS[modal.stop:])
+    if LOAD_FIELDS[modal] != _MODAL_FORCE_FIELDS or public != expected:
+        raise RuntimeError(f"TruthModelLoads fields {public} do not match LOAD_FIELDS {LOAD_FIELDS}")
+    return modal
+
+
+_MODAL_SLICE = _modal_slice()
+
 # ---------------------------------------------------------------------------------------
-# The constant vector of the kernel: every geometric, modal and physical constant the
-# evaluation needs, computed once per parameter record (TruthModel.__init__).
+# The constant layout: every geometric, modal and physical constant the evaluation needs,
+# computed once per parameter record (TruthModel.__init__) and packed by name; the index
+# constants K_<NAME> are generated from this one declaration (hsv_components.kernel_layout).
+# Flags are 1.0 / 0.0; a field of size n > 1 holds n values (mode-major where 2-D).
 # ---------------------------------------------------------------------------------------
-(K_CHECK_ENV, K_CHECK_INP, K_ATM, K_MACH_LO, K_MACH_HI, K_H_LO, K_H_HI, K_A_LO, K_A_HI,
- K_DE_LO, K_DE_HI, K_PHI_LO, K_PHI_HI, K_LF, K_LN, K_L, K_TAU_U, K_TAU_L, K_XCG, K_Z_COWL,
- K_X_EXIT, K_AFT_ANGLE, K_AFT_LEN, K_LF_LEN, K_UF_LEN, K_UA_LEN, K_R_LF_X, K_R_LF_Z,
- K_R_UF_X, K_R_UF_Z, K_R_UA_X, K_R_UA_Z, K_R_IN_X, K_R_IN_Z, K_R_EX_X, K_R_EX_Z, K_R_A0_X,
- K_R_A0_Z, K_R_EL_X, K_R_EL_Z, K_COWL_RZ, K_LIP_LO, K_LIP_HI, K_INLET_SHOCK, K_AD, K_AN,
- K_ETA_C, K_FST, K_HF, K_CHORD_E, K_KCF, K_TW, K_FLEX, K_INV_M, K_INV_I, K_G, K_RE, K_CURV,
- K_CUM_X0, K_CUM_DX) = range(60)
-K_PHI_NOSE = 60        # 3 values each from here on
-K_PHI_CORNER = 63
-K_PHI_EXIT = 66
-K_PHI_TAIL = 69
-K_PHI_ELEV = 72
-K_DPHI_ELEV = 75
-K_MEAN_LF = 78
-K_MEAN_UF = 81
-K_MEAN_UA = 84
-K_CUM_EXIT = 87
-K_INV_MM = 90
-K_OMEGA2 = 93
-K_TZW = 96
-K_PLUME_S = 99         # _N_PLUME_NODES values
-K_PLUME_W = 99 + _N_PLUME_NODES  # 3 x _N_PLUME_NODES values, mode-major
-# dispersion multipliers (VehicleParameters.*_multiplier): the thrust and lift multipliers
-# themselves, and (k - 1) of lift, drag and pitching moment (exactly 0 at the nominal k = 1)
-K_KT = K_PLUME_W + 3 * _N_PLUME_NODES
-K_KL = K_KT + 1
-K_DKL = K_KT + 2
-K_DKD = K_KT + 3
-K_DKM = K_KT + 4
-N_CONSTANTS = K_KT + 5
-#: number of values returned by the loads kernel
-N_LOADS = 20
+_N_MODES = 3
+CONSTANTS = FieldLayout("truth-model constant vector", (
+    # checks and options
+    ("CHECK_ENVELOPE", 1), ("CHECK_INPUTS", 1), ("ATMOSPHERE_CODE", 1), ("FLEXIBLE", 1),
+    ("INLET_SHOCK", 1), ("EARTH_CURVATURE", 1),
+    # envelope (thesis Table 2.2) and input limits (Table 2.1)
+    ("MACH_LO", 1), ("MACH_HI", 1), ("ALTITUDE_LO_M", 1), ("ALTITUDE_HI_M", 1),
+    ("ALPHA_LO_RAD", 1), ("ALPHA_HI_RAD", 1), ("ELEVATOR_LO_RAD", 1), ("ELEVATOR_HI_RAD", 1),
+    ("FUEL_AIR_LO", 1), ("FUEL_AIR_HI", 1),
+    # geometry (frame of the module docstring)
+    ("FOREBODY_LENGTH_M", 1), ("ENGINE_LENGTH_M", 1), ("LENGTH_M", 1), ("TAU_UPPER_RAD", 1),
+    ("TAU_LOWER_RAD", 1), ("CG_X_M", 1), ("COWL_Z_M", 1), ("EXIT_X_M", 1), ("AFT_ANGLE_RAD", 1),
+    ("AFT_SURFACE_LENGTH_M", 1), ("LOWER_FOREBODY_PANEL_M", 1), ("UPPER_FOREBODY_PANEL_M", 1),
+    ("UPPER_AFTBODY_PANEL_M", 1), ("LIP_LO_M", 1), ("LIP_HI_M", 1), ("ELEVATOR_CHORD_M", 1),
+    # moment arms of the panels and forces, relative to the c.g. (x aft, z up)
+    ("ARM_LOWER_FOREBODY_X_M", 1), ("ARM_LOWER_FOREBODY_Z_M", 1),
+    ("ARM_UPPER_FOREBODY_X_M", 1), ("ARM_UPPER_FOREBODY_Z_M", 1),
+    ("ARM_UPPER_AFTBODY_X_M", 1), ("ARM_UPPER_AFTBODY_Z_M", 1),
+    ("ARM_INLET_X_M", 1), ("ARM_INLET_Z_M", 1), ("ARM_EXIT_X_M", 1), ("ARM_EXIT_Z_M", 1),
+    ("ARM_AFTBODY_START_X_M", 1), ("ARM_AFTBODY_START_Z_M", 1),
+    ("ARM_ELEVATOR_X_M", 1), ("ARM_ELEVATOR_Z_M", 1), ("ARM_COWL_Z_M", 1),
+    # scramjet
+    ("DIFFUSER_AREA_RATIO", 1), ("NOZZLE_AREA_RATIO", 1), ("COMBUSTION_EFFICIENCY", 1),
+    ("STOICH_FUEL_AIR_RATIO", 1), ("HEATING_VALUE_J_KG", 1),
+    # skin friction
+    ("SKIN_FRICTION_FACTOR", 1), ("WALL_TEMPERATURE_K", 1),
+    # rigid-body dynamics (dispersed mass and inertia)
+    ("INV_MASS_M_KG", 1), ("INV_PITCH_INERTIA_1_KG_M", 1), ("GRAVITY_M_S2", 1), ("EARTH_RADIUS_M", 1),
+    # structure: mode shapes at the stations, panel means, cumulative integrals, dynamics
+    ("CUM_X0_M", 1), ("CUM_DX_M", 1),
+    ("SHAPE_NOSE", _N_MODES), ("SHAPE_CORNER", _N_MODES), ("SHAPE_EXIT", _N_MODES),
+    ("SHAPE_TAIL", _N_MODES), ("SHAPE_ELEVATOR", _N_MODES), ("SLOPE_ELEVATOR_1_M", _N_MODES),
+    ("MEAN_SHAPE_LOWER_FOREBODY", _N_MODES), ("MEAN_SHAPE_UPPER_FOREBODY", _N_MODES),
+    ("MEAN_SHAPE_UPPER_AFTBODY", _N_MODES), ("CUM_SHAPE_EXIT_M", _N_MODES),
+    ("INV_MODAL_MASS_M_KG", _N_MODES), ("OMEGA2_RAD2_S2", _N_MODES), ("TWO_ZETA_OMEGA_RAD_S", _N_MODES),
+    # plume: Gauss nodes (s/L) on the lower aftbody and weight x L/2 x phi_i(x_j), mode-major
+    ("PLUME_S", _N_PLUME_NODES), ("PLUME_WEIGHT_M", _N_MODES * _N_PLUME_NODES),
+    # dispersion multipliers: thrust and lift themselves, (k - 1) of lift, drag, moment
+    ("THRUST_MULTIPLIER", 1), ("LIFT_MULTIPLIER", 1), ("LIFT_INCREMENT", 1), ("DRAG_INCREMENT", 1),
+    ("MOMENT_INCREMENT", 1),
+))
+globals().update(CONSTANTS.indices("K_"))  # K_CHECK_ENVELOPE = 0, ... (module constants)
+N_CONSTANTS = CONSTANTS.size
 
 # error codes of :func:`domain_error` (the quantity, its exception and its context)
 ERR_MACH, ERR_ALTITUDE, ERR_ALPHA, ERR_ELEVATOR, ERR_PHI, ERR_VELOCITY, ERR_BOW, ERR_COWL = range(8)
@@ -182,228 +235,451 @@ def _interp(x: float, x0: float, dx: float, ys) -> float:
     return ys[j] + f * (ys[j + 1] - ys[j])
 
 
-def truth_model_loads(c, cum, v: float, alpha: float, h: float, de: float, phi: float,
-                      e1: float, e2: float, e3: float):
-    """Forces, moment, modal forces and diagnostics at one state: the hot path.
+# ---------------------------------------------------------------------------------------
+# The kernel in named stages.  Each stage is a plain function of floats (compiled with the
+# others, hsv_components.jit) returning a named tuple; the stages run in this order, which is
+# the order of the domain checks (the plain-Python re-run raises the first error) and of the
+# force and moment sums (floating-point addition is not associative: the running sums are
+# formed exactly as one function formed them before the split, so the results are the same
+# to the bit; tests/hsv_components/test_truth_kernel_stages.py).  Force components are per
+# unit width, body axes x aft and z up unless named otherwise; a stage's moment is about the
+# c.g., nose up positive.
+# ---------------------------------------------------------------------------------------
+Freestream = namedtuple("Freestream", (
+    "temperature_K", "pressure_Pa", "density_kg_m3", "speed_of_sound_m_s", "mach",
+    "dynamic_pressure_Pa", "sin_alpha", "cos_alpha"))
+BentGeometry = namedtuple("BentGeometry", (
+    "w_nose_m", "w_corner_m", "w_exit_m", "w_tail_m", "psi_lower_forebody_rad",
+    "psi_upper_forebody_rad", "psi_upper_aftbody_rad", "psi_nacelle_rad", "psi_aftbody_rad",
+    "elevator_effective_rad"))
+Forebody = namedtuple("Forebody", (
+    "bow_shock_angle_rad", "mach", "pressure_Pa", "temperature_K", "velocity_m_s",
+    "gauge_pressure_Pa", "cowl_lip_x_m", "capture_height_m", "mass_flow_kg_s_m",
+    "sin_psi", "cos_psi", "panel_force_N_m", "fx_N_m", "fz_N_m", "moment_N_m_m"))
+Engine = namedtuple("Engine", (
+    "exit_mach", "exit_pressure_Pa", "exit_velocity_m_s", "exit_area_m2_m", "inlet_area_m2_m",
+    "choking_ratio", "combustor_mach", "inlet_force_N_m", "fx_inlet_N_m", "fz_inlet_N_m",
+    "moment_inlet_N_m_m"))
+NozzlePlume = namedtuple("NozzlePlume", (
+    "exit_force_N_m", "fx_exit_N_m", "fz_exit_N_m", "moment_exit_N_m_m", "sin_psi_nacelle",
+    "cos_psi_nacelle", "plume_force_N_m", "sin_psi_aftbody", "cos_psi_aftbody", "fx_plume_N_m",
+    "fz_plume_N_m", "moment_plume_N_m_m"))
+UpperSurfaces = namedtuple("UpperSurfaces", (
+    "forebody_mach", "forebody_pressure_Pa", "forebody_temperature_ratio", "aftbody_mach",
+    "aftbody_pressure_Pa", "aftbody_temperature_ratio", "forebody_force_N_m", "aftbody_force_N_m",
+    "sin_psi_forebody", "cos_psi_forebody", "sin_psi_aftbody", "cos_psi_aftbody",
+    "fx_forebody_N_m", "fz_forebody_N_m", "moment_forebody_N_m_m",
+    "fx_aftbody_N_m", "fz_aftbody_N_m", "moment_aftbody_N_m_m"))
+Nacelle = namedtuple("Nacelle", (
+    "mach", "pressure_ratio", "temperature_ratio", "length_m", "force_N_m", "arm_x_m",
+    "fx_N_m", "fz_N_m", "moment_N_m_m"))
+Elevator = namedtuple("Elevator", (
+    "lower_mach", "lower_pressure_ratio", "lower_temperature_ratio", "upper_mach",
+    "upper_pressure_ratio", "upper_temperature_ratio", "normal_force_N_m", "sin_deflection",
+    "cos_deflection", "fx_N_m", "fz_N_m", "moment_N_m_m"))
+ForceSums = namedtuple("ForceSums", ("fx_N_m", "fz_N_m", "moment_N_m_m"))
+Bookkeeping = namedtuple("Bookkeeping", (
+    "thrust_N_m", "lift_N_m", "drag_N_m", "pitch_moment_N_m_m", "force_x_forward_N_m",
+    "force_z_up_N_m"))
+ModalForces = namedtuple("ModalForces", ("n1_m_s2", "n2_m_s2", "n3_m_s2"))
 
-    ``c`` is the constant vector (indices ``K_*``), ``cum`` the three cumulative mode-shape
-    integrals.  Plain Python or compiled (:mod:`hsv_components.jit`); returns a tuple of
-    :data:`N_LOADS` floats in the field order of :class:`TruthModelLoads`.
+
+def freestream_stage(c, v: float, alpha: float, h: float, de: float, phi: float) -> Freestream:
+    """Free stream and the envelope and input checks (thesis Table 2.1, 2.2).
+
+    US1976 or the Parker et al. exponential density (:mod:`hsv_components.atmosphere`);
+    M = V/a, qbar = rho V^2 / 2.  Raises (compiled: the error hook) outside the envelope or the
+    input limits when the model checks them, or for V <= 0.
     """
-    if c[K_ATM] == 0.0:
+    if c[K_ATMOSPHERE_CODE] == 0.0:
         t_inf, p_inf, rho, a_inf = us1976_state(h)
     else:
         t_inf, p_inf, rho, a_inf = parker_exponential_state(h)
     if not (v > 0.0):
         domain_error(ERR_VELOCITY, v, 0.0, math.inf)
     mach = v / a_inf
-    if c[K_CHECK_ENV] != 0.0:
+    if c[K_CHECK_ENVELOPE] != 0.0:
         if not (c[K_MACH_LO] <= mach <= c[K_MACH_HI]):
             domain_error(ERR_MACH, mach, c[K_MACH_LO], c[K_MACH_HI])
-        if not (c[K_H_LO] <= h <= c[K_H_HI]):
-            domain_error(ERR_ALTITUDE, h, c[K_H_LO], c[K_H_HI])
-        if not (c[K_A_LO] <= alpha <= c[K_A_HI]):
-            domain_error(ERR_ALPHA, alpha, c[K_A_LO], c[K_A_HI])
-    if c[K_CHECK_INP] != 0.0:
+        if not (c[K_ALTITUDE_LO_M] <= h <= c[K_ALTITUDE_HI_M]):
+            domain_error(ERR_ALTITUDE, h, c[K_ALTITUDE_LO_M], c[K_ALTITUDE_HI_M])
+        if not (c[K_ALPHA_LO_RAD] <= alpha <= c[K_ALPHA_HI_RAD]):
+            domain_error(ERR_ALPHA, alpha, c[K_ALPHA_LO_RAD], c[K_ALPHA_HI_RAD])
+    if c[K_CHECK_INPUTS] != 0.0:
         tol = INPUT_LIMIT_TOLERANCE
-        if not (c[K_DE_LO] - tol <= de <= c[K_DE_HI] + tol):
-            domain_error(ERR_ELEVATOR, de, c[K_DE_LO], c[K_DE_HI])
-        if not (c[K_PHI_LO] - tol <= phi <= c[K_PHI_HI] + tol):
-            domain_error(ERR_PHI, phi, c[K_PHI_LO], c[K_PHI_HI])
-    qbar = 0.5 * rho * v * v
-    # ---- bending deflections at the stations that shape the flow
-    flex = c[K_FLEX] != 0.0
-    if flex:
-        w_nose = c[K_PHI_NOSE] * e1 + c[K_PHI_NOSE + 1] * e2 + c[K_PHI_NOSE + 2] * e3
-        w_corner = c[K_PHI_CORNER] * e1 + c[K_PHI_CORNER + 1] * e2 + c[K_PHI_CORNER + 2] * e3
-        w_exit = c[K_PHI_EXIT] * e1 + c[K_PHI_EXIT + 1] * e2 + c[K_PHI_EXIT + 2] * e3
-        w_tail = c[K_PHI_TAIL] * e1 + c[K_PHI_TAIL + 1] * e2 + c[K_PHI_TAIL + 2] * e3
-        slope_elev = c[K_DPHI_ELEV] * e1 + c[K_DPHI_ELEV + 1] * e2 + c[K_DPHI_ELEV + 2] * e3
+        if not (c[K_ELEVATOR_LO_RAD] - tol <= de <= c[K_ELEVATOR_HI_RAD] + tol):
+            domain_error(ERR_ELEVATOR, de, c[K_ELEVATOR_LO_RAD], c[K_ELEVATOR_HI_RAD])
+        if not (c[K_FUEL_AIR_LO] - tol <= phi <= c[K_FUEL_AIR_HI] + tol):
+            domain_error(ERR_PHI, phi, c[K_FUEL_AIR_LO], c[K_FUEL_AIR_HI])
+    return Freestream(t_inf, p_inf, rho, a_inf, mach, 0.5 * rho * v * v, math.sin(alpha),
+                      math.cos(alpha))
+
+
+def bent_geometry_stage(c, de: float, e1: float, e2: float, e3: float) -> BentGeometry:
+    """Bending deflections w = sum phi_i eta_i at the stations that shape the flow and the
+    panel inclinations (positive: rising aft) they tilt (thesis Eq. 2.6; Bolender & Doman
+    2005, the flexible fuselage); the elevator's incidence loses the local bending slope."""
+    if c[K_FLEXIBLE] != 0.0:
+        w_nose = c[K_SHAPE_NOSE] * e1 + c[K_SHAPE_NOSE + 1] * e2 + c[K_SHAPE_NOSE + 2] * e3
+        w_corner = c[K_SHAPE_CORNER] * e1 + c[K_SHAPE_CORNER + 1] * e2 + c[K_SHAPE_CORNER + 2] * e3
+        w_exit = c[K_SHAPE_EXIT] * e1 + c[K_SHAPE_EXIT + 1] * e2 + c[K_SHAPE_EXIT + 2] * e3
+        w_tail = c[K_SHAPE_TAIL] * e1 + c[K_SHAPE_TAIL + 1] * e2 + c[K_SHAPE_TAIL + 2] * e3
+        slope_elev = (c[K_SLOPE_ELEVATOR_1_M] * e1 + c[K_SLOPE_ELEVATOR_1_M + 1] * e2
+                      + c[K_SLOPE_ELEVATOR_1_M + 2] * e3)
     else:
         w_nose = w_corner = w_exit = w_tail = slope_elev = 0.0
-    lf = c[K_LF]
-    xcg = c[K_XCG]
-    x_exit = c[K_X_EXIT]
-    # surface inclinations (positive: rising aft) including the bending tilt
-    psi_lf = -c[K_TAU_L] + (w_corner - w_nose) / lf
-    psi_uf = c[K_TAU_U] - w_nose / xcg
-    psi_ua = c[K_TAU_U] + w_tail / (c[K_L] - xcg)
-    psi_n = (w_exit - w_corner) / c[K_LN]
-    psi_a = c[K_AFT_ANGLE] + (w_tail - w_exit) / (c[K_L] - x_exit)
-    de_eff = de - slope_elev
+    xcg = c[K_CG_X_M]
+    psi_lf = -c[K_TAU_LOWER_RAD] + (w_corner - w_nose) / c[K_FOREBODY_LENGTH_M]
+    psi_uf = c[K_TAU_UPPER_RAD] - w_nose / xcg
+    psi_ua = c[K_TAU_UPPER_RAD] + w_tail / (c[K_LENGTH_M] - xcg)
+    psi_n = (w_exit - w_corner) / c[K_ENGINE_LENGTH_M]
+    psi_a = c[K_AFT_ANGLE_RAD] + (w_tail - w_exit) / (c[K_LENGTH_M] - c[K_EXIT_X_M])
+    return BentGeometry(w_nose, w_corner, w_exit, w_tail, psi_lf, psi_uf, psi_ua, psi_n, psi_a,
+                        de - slope_elev)
 
-    # ---- lower forebody: the bow shock
-    bow_turn = alpha - psi_lf
+
+def forebody_stage(c, fs: Freestream, geo: BentGeometry, v: float, alpha: float) -> Forebody:
+    """Lower forebody: the weak oblique bow shock at alpha - psi_lf (thesis Section 2.1), the
+    translating cowl whose lip sits on the shock (no spillage), the captured stream tube
+    m_dot = rho V (x_lip sin alpha + (z_nose - z_lip) cos alpha), and the lower forebody's
+    pressure force (p_b - p_inf) L_lf (-sin psi, cos psi) at the panel mid-point."""
+    bow_turn = alpha - geo.psi_lower_forebody_rad
     if not (bow_turn > 0.0):
         domain_error(ERR_BOW, bow_turn, 0.0, 0.5 * math.pi)
-    beta, m_b, pr_b, tr_b = oblique_shock(mach, bow_turn)
-    p_b = p_inf * pr_b
-    t_b = t_inf * tr_b
-    # ---- translating cowl on the bow shock, captured mass flow
+    beta, m_b, pr_b, tr_b = oblique_shock(fs.mach, bow_turn)
+    p_b = fs.pressure_Pa * pr_b
+    t_b = fs.temperature_K * tr_b
     sigma = beta - alpha  # shock inclination below the body axis
-    z_lip = c[K_Z_COWL] + w_corner
-    dz_lip = w_nose - z_lip  # > 0: the lip is below the nose
+    z_lip = c[K_COWL_Z_M] + geo.w_corner_m
+    dz_lip = geo.w_nose_m - z_lip  # > 0: the lip is below the nose
     tan_sigma = math.tan(sigma)
-    lip_lo, lip_hi = c[K_LIP_LO], c[K_LIP_HI]
+    lip_lo, lip_hi = c[K_LIP_LO_M], c[K_LIP_HI_M]
     if not (tan_sigma > dz_lip / lip_hi):
         domain_error(ERR_COWL, dz_lip / tan_sigma if tan_sigma > 0.0 else math.inf, lip_lo, lip_hi)
     x_lip = dz_lip / tan_sigma
     if x_lip < lip_lo:
         domain_error(ERR_COWL, x_lip, lip_lo, lip_hi)
-    sa, ca = math.sin(alpha), math.cos(alpha)
-    capture = x_lip * sa + dz_lip * ca
-    mdot = rho * v * capture
-    # ---- scramjet
-    inlet_turn = psi_n - psi_lf if c[K_INLET_SHOCK] != 0.0 else 0.0
-    me, pe, ue, area_e, area_b, choke, m3 = scramjet(
-        m_b, p_b, t_b, mdot, phi, inlet_turn, c[K_AD], c[K_AN], c[K_ETA_C], c[K_FST], c[K_HF])
+    capture = x_lip * fs.sin_alpha + dz_lip * fs.cos_alpha
+    mdot = fs.density_kg_m3 * v * capture
     u_b = m_b * math.sqrt(GAMMA_AIR * R_AIR_J_KG_K * t_b)
-    pbg = p_b - p_inf
-    # the propulsive force (inlet plane to exit, and the plume below) x thrust_multiplier
-    kt = c[K_KT]
-    f_in = kt * (mdot * u_b + pbg * area_b)
-    f_out = kt * (mdot * (1.0 + c[K_FST] * phi) * ue + (pe - p_inf) * area_e)
+    pbg = p_b - fs.pressure_Pa
+    psi_lf = geo.psi_lower_forebody_rad
     slf, clf = math.sin(psi_lf), math.cos(psi_lf)
+    flf = pbg * c[K_LOWER_FOREBODY_PANEL_M]
+    fx, fz = -flf * slf, flf * clf
+    moment = c[K_ARM_LOWER_FOREBODY_Z_M] * fx - c[K_ARM_LOWER_FOREBODY_X_M] * fz
+    return Forebody(beta, m_b, p_b, t_b, u_b, pbg, x_lip, capture, mdot, slf, clf, flf, fx, fz,
+                    moment)
+
+
+def inlet_scramjet_stage(c, fs: Freestream, geo: BentGeometry, fb: Forebody, phi: float) -> Engine:
+    """Inlet and scramjet (:func:`~hsv_components.propulsion.scramjet`, thesis Section 2.1,
+    Fig. 2.2): the inlet turning shock onto the engine axis, diffuser, Rayleigh combustor,
+    internal nozzle; and the momentum entering at the inlet plane, m_dot u_b + (p_b - p_inf)
+    A_b, along the lower forebody, x thrust_multiplier, with its moment."""
+    inlet_turn = (geo.psi_nacelle_rad - geo.psi_lower_forebody_rad
+                  if c[K_INLET_SHOCK] != 0.0 else 0.0)
+    me, pe, ue, area_e, area_b, choke, m3 = scramjet(
+        fb.mach, fb.pressure_Pa, fb.temperature_K, fb.mass_flow_kg_s_m, phi, inlet_turn,
+        c[K_DIFFUSER_AREA_RATIO], c[K_NOZZLE_AREA_RATIO], c[K_COMBUSTION_EFFICIENCY],
+        c[K_STOICH_FUEL_AIR_RATIO], c[K_HEATING_VALUE_J_KG])
+    f_in = c[K_THRUST_MULTIPLIER] * (fb.mass_flow_kg_s_m * fb.velocity_m_s
+                                     + fb.gauge_pressure_Pa * area_b)
+    fx_in, fz_in = f_in * fb.cos_psi, f_in * fb.sin_psi
+    moment = c[K_ARM_INLET_Z_M] * fx_in - c[K_ARM_INLET_X_M] * fz_in
+    return Engine(me, pe, ue, area_e, area_b, choke, m3, f_in, fx_in, fz_in, moment)
+
+
+def nozzle_plume_stage(c, fs: Freestream, geo: BentGeometry, fb: Forebody, en: Engine,
+                       phi: float) -> NozzlePlume:
+    """Nozzle exit and plume: the momentum leaving the exit, m_dot (1 + f_st phi) u_e +
+    (p_e - p_inf) A_e along the engine axis, and the exhaust's pressure on the lower aftbody by
+    the plume law (:func:`~hsv_components.aerodynamics.plume_pressure_integrals`), both
+    x thrust_multiplier, with their moments."""
+    kt = c[K_THRUST_MULTIPLIER]
+    p_inf = fs.pressure_Pa
+    f_out = kt * (fb.mass_flow_kg_s_m * (1.0 + c[K_STOICH_FUEL_AIR_RATIO] * phi) * en.exit_velocity_m_s
+                  + (en.exit_pressure_Pa - p_inf) * en.exit_area_m2_m)
+    psi_n = geo.psi_nacelle_rad
     sn, cn = math.sin(psi_n), math.cos(psi_n)
-    fx_in, fz_in = f_in * clf, f_in * slf
     fx_out, fz_out = -f_out * cn, -f_out * sn
-    m_y = c[K_R_IN_Z] * fx_in - c[K_R_IN_X] * fz_in
-    m_y += c[K_R_EX_Z] * fx_out - c[K_R_EX_X] * fz_out
-    # ---- plume on the lower aftbody
-    f_pl, g_pl = plume_pressure_integrals(pe, p_inf, c[K_AFT_LEN])
+    m_out = c[K_ARM_EXIT_Z_M] * fx_out - c[K_ARM_EXIT_X_M] * fz_out
+    f_pl, g_pl = plume_pressure_integrals(en.exit_pressure_Pa, p_inf, c[K_AFT_SURFACE_LENGTH_M])
     f_pl *= kt
     g_pl *= kt
+    psi_a = geo.psi_aftbody_rad
     spa, cpa = math.sin(psi_a), math.cos(psi_a)
     fx_pl, fz_pl = -f_pl * spa, f_pl * cpa
-    m_y += -f_pl * (c[K_R_A0_Z] * spa + c[K_R_A0_X] * cpa) - g_pl
-    m_prop = m_y  # the propulsive moment; the aerodynamic panels follow
-    fx_prop = fx_in + fx_out + fx_pl
-    fz_prop = fz_in + fz_out + fz_pl
+    m_pl = -f_pl * (c[K_ARM_AFTBODY_START_Z_M] * spa + c[K_ARM_AFTBODY_START_X_M] * cpa) - g_pl
+    return NozzlePlume(f_out, fx_out, fz_out, m_out, sn, cn, f_pl, spa, cpa, fx_pl, fz_pl, m_pl)
 
-    # ---- external aerodynamic panels: force = p_g * length * (-sin psi, cos psi) on a lower
-    # surface, (sin psi, -cos psi) on an upper surface; at the panel mid-points
-    flf = pbg * c[K_LF_LEN]
-    fx_a, fz_a = -flf * slf, flf * clf
-    m_y += c[K_R_LF_Z] * fx_a - c[K_R_LF_X] * fz_a
-    # upper forebody and aftbody
-    m_uf, pr_uf, tr_uf = turn_flow(mach, psi_uf - alpha)
+
+def upper_surfaces_stage(c, fs: Freestream, geo: BentGeometry, alpha: float) -> UpperSurfaces:
+    """Upper forebody and aftbody by shock-expansion theory
+    (:func:`~hsv_components.aerodynamics.turn_flow`): the turn psi_uf - alpha from the free
+    stream, then psi_ua - psi_uf between the two panels; forces (p - p_inf) L (sin psi,
+    -cos psi) at the panel mid-points."""
+    p_inf = fs.pressure_Pa
+    psi_uf, psi_ua = geo.psi_upper_forebody_rad, geo.psi_upper_aftbody_rad
+    m_uf, pr_uf, tr_uf = turn_flow(fs.mach, psi_uf - alpha)
     m_ua, pr_ua, tr_ua = turn_flow(m_uf, psi_ua - psi_uf)
     p_uf = p_inf * pr_uf
     p_ua = p_uf * pr_ua
-    fuf = (p_uf - p_inf) * c[K_UF_LEN]
-    fua = (p_ua - p_inf) * c[K_UA_LEN]
+    fuf = (p_uf - p_inf) * c[K_UPPER_FOREBODY_PANEL_M]
+    fua = (p_ua - p_inf) * c[K_UPPER_AFTBODY_PANEL_M]
     suf, cuf = math.sin(psi_uf), math.cos(psi_uf)
     sua, cua = math.sin(psi_ua), math.cos(psi_ua)
-    fx, fz = fuf * suf, -fuf * cuf
-    m_y += c[K_R_UF_Z] * fx - c[K_R_UF_X] * fz
-    fx_a += fx
-    fz_a += fz
-    fx, fz = fua * sua, -fua * cua
-    m_y += c[K_R_UA_Z] * fx - c[K_R_UA_X] * fz
-    fx_a += fx
-    fz_a += fz
-    # nacelle underside, from the cowl lip to the engine exit (lower surface, inclination psi_n)
-    m_n, pr_n, tr_n = turn_flow(mach, alpha - psi_n)
-    len_n = x_exit - x_lip
-    fn = (pr_n - 1.0) * p_inf * len_n
-    fx, fz = -fn * sn, fn * cn
-    rx_n = 0.5 * (x_lip + x_exit) - xcg
-    m_y += c[K_COWL_RZ] * fx - rx_n * fz
-    fx_a += fx
-    fz_a += fz
-    # elevator: flat plate at incidence alpha + delta_e, chord angle psi_e = -delta_e
-    inc = alpha + de_eff
-    m_lo, pr_lo, tr_lo = turn_flow(mach, inc)
-    m_up, pr_up, tr_up = turn_flow(mach, -inc)
-    chord = c[K_CHORD_E]
-    n_el = (pr_lo - pr_up) * p_inf * chord
-    s_de, c_de = math.sin(de_eff), math.cos(de_eff)
-    fx_el, fz_el = n_el * s_de, n_el * c_de
-    m_y += c[K_R_EL_Z] * fx_el - c[K_R_EL_X] * fz_el
-    fx_a += fx_el
-    fz_a += fz_el
-    # ---- skin friction, along each wetted panel (aft), Eckert reference temperature
-    k_cf = c[K_KCF]
-    if k_cf > 0.0:
-        tw = c[K_TW]
-        ft = k_cf * skin_friction_stress(m_b, p_b, t_b, c[K_LF_LEN], tw) * c[K_LF_LEN]
-        fx, fz = ft * clf, ft * slf
-        m_y += c[K_R_LF_Z] * fx - c[K_R_LF_X] * fz
-        fx_a += fx
-        fz_a += fz
-        ft = k_cf * skin_friction_stress(m_uf, p_uf, t_inf * tr_uf, c[K_UF_LEN], tw) * c[K_UF_LEN]
-        fx, fz = ft * cuf, ft * suf
-        m_y += c[K_R_UF_Z] * fx - c[K_R_UF_X] * fz
-        fx_a += fx
-        fz_a += fz
-        ft = (k_cf * skin_friction_stress(m_ua, p_ua, t_inf * tr_uf * tr_ua, c[K_UA_LEN], tw)
-              * c[K_UA_LEN])
-        fx, fz = ft * cua, ft * sua
-        m_y += c[K_R_UA_Z] * fx - c[K_R_UA_X] * fz
-        fx_a += fx
-        fz_a += fz
-        ft = k_cf * skin_friction_stress(m_n, p_inf * pr_n, t_inf * tr_n, len_n, tw) * len_n
-        fx, fz = ft * cn, ft * sn
-        m_y += c[K_COWL_RZ] * fx - rx_n * fz
-        fx_a += fx
-        fz_a += fz
-        ft = k_cf * chord * (skin_friction_stress(m_lo, p_inf * pr_lo, t_inf * tr_lo, chord, tw)
-                             + skin_friction_stress(m_up, p_inf * pr_up, t_inf * tr_up, chord, tw))
-        fx, fz = ft * c_de, -ft * s_de
-        m_y += c[K_R_EL_Z] * fx - c[K_R_EL_X] * fz
-        fx_a += fx
-        fz_a += fz
+    fx_f, fz_f = fuf * suf, -fuf * cuf
+    m_f = c[K_ARM_UPPER_FOREBODY_Z_M] * fx_f - c[K_ARM_UPPER_FOREBODY_X_M] * fz_f
+    fx_a, fz_a = fua * sua, -fua * cua
+    m_a = c[K_ARM_UPPER_AFTBODY_Z_M] * fx_a - c[K_ARM_UPPER_AFTBODY_X_M] * fz_a
+    return UpperSurfaces(m_uf, p_uf, tr_uf, m_ua, p_ua, tr_ua, fuf, fua, suf, cuf, sua, cua,
+                         fx_f, fz_f, m_f, fx_a, fz_a, m_a)
 
-    # ---- bookkeeping: thrust along the body axis, lift/drag in wind axes
+
+def nacelle_stage(c, fs: Freestream, geo: BentGeometry, fb: Forebody, npl: NozzlePlume,
+                  alpha: float) -> Nacelle:
+    """Nacelle underside (cowl), from the lip to the engine exit: a lower surface of
+    inclination psi_n, shock or expansion at alpha - psi_n, its force at the mid-point."""
+    m_n, pr_n, tr_n = turn_flow(fs.mach, alpha - geo.psi_nacelle_rad)
+    x_exit = c[K_EXIT_X_M]
+    len_n = x_exit - fb.cowl_lip_x_m
+    fn = (pr_n - 1.0) * fs.pressure_Pa * len_n
+    fx, fz = -fn * npl.sin_psi_nacelle, fn * npl.cos_psi_nacelle
+    rx_n = 0.5 * (fb.cowl_lip_x_m + x_exit) - c[K_CG_X_M]
+    moment = c[K_ARM_COWL_Z_M] * fx - rx_n * fz
+    return Nacelle(m_n, pr_n, tr_n, len_n, fn, rx_n, fx, fz, moment)
+
+
+def control_surface_stage(c, fs: Freestream, geo: BentGeometry, alpha: float) -> Elevator:
+    """Elevator: a flat plate at incidence alpha + delta_e (minus the local bending slope),
+    chord angle -delta_e; a shock on one face, an expansion on the other (thesis Section 2.1,
+    Bolender & Doman's control surface); the normal force at the hinge point."""
+    de_eff = geo.elevator_effective_rad
+    inc = alpha + de_eff
+    m_lo, pr_lo, tr_lo = turn_flow(fs.mach, inc)
+    m_up, pr_up, tr_up = turn_flow(fs.mach, -inc)
+    n_el = (pr_lo - pr_up) * fs.pressure_Pa * c[K_ELEVATOR_CHORD_M]
+    s_de, c_de = math.sin(de_eff), math.cos(de_eff)
+    fx, fz = n_el * s_de, n_el * c_de
+    moment = c[K_ARM_ELEVATOR_Z_M] * fx - c[K_ARM_ELEVATOR_X_M] * fz
+    return Elevator(m_lo, pr_lo, tr_lo, m_up, pr_up, tr_up, n_el, s_de, c_de, fx, fz, moment)
+
+
+def skin_friction_stage(c, fs: Freestream, fb: Forebody, up: UpperSurfaces, nac: Nacelle,
+                        el: Elevator, npl: NozzlePlume, sums: ForceSums) -> ForceSums:
+    """Skin friction along each wetted panel (aft), Eckert's reference temperature
+    (:func:`~hsv_components.aerodynamics.skin_friction_stress`; the viscous extension of
+    Bolender--Doman by Oppenheimer et al.), added to the running sums ``sums`` panel by panel
+    in the order lower forebody, upper forebody, upper aftbody, nacelle, elevator.  Returns
+    ``sums`` unchanged when the friction factor is 0."""
+    k_cf = c[K_SKIN_FRICTION_FACTOR]
+    fx_a, fz_a, m_y = sums.fx_N_m, sums.fz_N_m, sums.moment_N_m_m
+    if k_cf > 0.0:
+        tw = c[K_WALL_TEMPERATURE_K]
+        t_inf, p_inf = fs.temperature_K, fs.pressure_Pa
+        len_lf = c[K_LOWER_FOREBODY_PANEL_M]
+        ft = k_cf * skin_friction_stress(fb.mach, fb.pressure_Pa, fb.temperature_K, len_lf, tw) * len_lf
+        fx, fz = ft * fb.cos_psi, ft * fb.sin_psi
+        m_y += c[K_ARM_LOWER_FOREBODY_Z_M] * fx - c[K_ARM_LOWER_FOREBODY_X_M] * fz
+        fx_a += fx
+        fz_a += fz
+        len_uf = c[K_UPPER_FOREBODY_PANEL_M]
+        ft = k_cf * skin_friction_stress(up.forebody_mach, up.forebody_pressure_Pa,
+                                         t_inf * up.forebody_temperature_ratio, len_uf, tw) * len_uf
+        fx, fz = ft * up.cos_psi_forebody, ft * up.sin_psi_forebody
+        m_y += c[K_ARM_UPPER_FOREBODY_Z_M] * fx - c[K_ARM_UPPER_FOREBODY_X_M] * fz
+        fx_a += fx
+        fz_a += fz
+        len_ua = c[K_UPPER_AFTBODY_PANEL_M]
+        ft = (k_cf * skin_friction_stress(up.aftbody_mach, up.aftbody_pressure_Pa,
+                                          t_inf * up.forebody_temperature_ratio * up.aftbody_temperature_ratio,
+                                          len_ua, tw) * len_ua)
+        fx, fz = ft * up.cos_psi_aftbody, ft * up.sin_psi_aftbody
+        m_y += c[K_ARM_UPPER_AFTBODY_Z_M] * fx - c[K_ARM_UPPER_AFTBODY_X_M] * fz
+        fx_a += fx
+        fz_a += fz
+        len_n = nac.length_m
+        ft = k_cf * skin_friction_stress(nac.mach, p_inf * nac.pressure_ratio, t_inf * nac.temperature_ratio,
+                                         len_n, tw) * len_n
+        fx, fz = ft * npl.cos_psi_nacelle, ft * npl.sin_psi_nacelle
+        m_y += c[K_ARM_COWL_Z_M] * fx - nac.arm_x_m * fz
+        fx_a += fx
+        fz_a += fz
+        chord = c[K_ELEVATOR_CHORD_M]
+        ft = k_cf * chord * (
+            skin_friction_stress(el.lower_mach, p_inf * el.lower_pressure_ratio,
+                                 t_inf * el.lower_temperature_ratio, chord, tw)
+            + skin_friction_stress(el.upper_mach, p_inf * el.upper_pressure_ratio,
+                                   t_inf * el.upper_temperature_ratio, chord, tw))
+        fx, fz = ft * el.cos_deflection, -ft * el.sin_deflection
+        m_y += c[K_ARM_ELEVATOR_Z_M] * fx - c[K_ARM_ELEVATOR_X_M] * fz
+        fx_a += fx
+        fz_a += fz
+    return ForceSums(fx_a, fz_a, m_y)
+
+
+def bookkeeping_stage(c, fs: Freestream, aero: ForceSums, fx_prop: float, fz_prop: float,
+                      m_prop: float) -> Bookkeeping:
+    """Thrust along the body axis, lift and drag in wind axes (Eq. 2.1--2.2 with T along the
+    body axis: the body-normal part of the propulsive force goes into L and D), and the
+    dispersion of the aerodynamic parts, + (k - 1) x (aerodynamic lift, drag, moment), exactly
+    0 at the nominal k = 1.  ``aero`` is the aerodynamic force sum; its moment includes the
+    propulsive one, ``m_prop``."""
+    sa, ca = fs.sin_alpha, fs.cos_alpha
+    fx_a, fz_a, m_y = aero.fx_N_m, aero.fz_N_m, aero.moment_N_m_m
     thrust = -fx_prop
     x_fwd = -fx_a
     z_up = fz_a + fz_prop
     lift = x_fwd * sa + z_up * ca
     drag = -x_fwd * ca + z_up * sa
-    # ---- dispersion of the aerodynamic parts: + (k - 1) x (aerodynamic lift, drag, moment),
-    # i.e. k x aerodynamic + propulsive; the increments are exactly 0 at the nominal k = 1
-    d_lift = c[K_DKL] * (x_fwd * sa + fz_a * ca)
-    d_drag = c[K_DKD] * (-x_fwd * ca + fz_a * sa)
+    d_lift = c[K_LIFT_INCREMENT] * (x_fwd * sa + fz_a * ca)
+    d_drag = c[K_DRAG_INCREMENT] * (-x_fwd * ca + fz_a * sa)
     lift += d_lift
     drag += d_drag
-    m_y += c[K_DKM] * (m_y - m_prop)
+    m_y += c[K_MOMENT_INCREMENT] * (m_y - m_prop)
     x_fwd += d_lift * sa - d_drag * ca
     z_up += d_lift * ca + d_drag * sa
+    return Bookkeeping(thrust, lift, drag, m_y, thrust + x_fwd, z_up)
 
-    # ---- generalized forces (vertical loads against the mode shapes), Eq. 2.6
+
+def modal_forces_stage(c, cum, fs: Freestream, fb: Forebody, en: Engine, npl: NozzlePlume,
+                       up: UpperSurfaces, nac: Nacelle, el: Elevator) -> ModalForces:
+    """Generalized forces N_i / m_i (thesis Eq. 2.6): the vertical surface loads against the
+    mode shapes; aerodynamic loads x lift_multiplier, propulsive (inlet force, plume) x
+    thrust_multiplier.  Panel pressures use the panel-mean shapes, the nacelle load is spread
+    uniformly over [x_lip, x_exit] (cumulative shape integrals), the plume pressure is
+    integrated at Gauss nodes.  0 for the rigid model.
+
+    The plume pressures at the nodes and the interpolation weight at x_lip are the same for
+    the three modes and are formed once (the same operations as per mode, so the same bits).
+    """
+    if c[K_FLEXIBLE] == 0.0:
+        return ModalForces(0.0, 0.0, 0.0)
+    kl = c[K_LIFT_MULTIPLIER]
+    kt = c[K_THRUST_MULTIPLIER]
+    p_inf = fs.pressure_Pa
+    pe = en.exit_pressure_Pa
+    fzu_lf = kl * fb.panel_force_N_m * fb.cos_psi
+    fzu_uf = -kl * up.forebody_force_N_m * up.cos_psi_forebody
+    fzu_ua = -kl * up.aftbody_force_N_m * up.cos_psi_aftbody
+    fzn = kl * nac.force_N_m * npl.cos_psi_nacelle / nac.length_m
+    fz_el_n = kl * el.fz_N_m
+    fz_in = en.fz_inlet_N_m
+    ratio = pe / p_inf - 1.0
+    # plume gauge pressure at the nodes (_N_PLUME_NODES = 6)
+    g0 = pe / (1.0 + c[K_PLUME_S] * ratio) - p_inf
+    g1 = pe / (1.0 + c[K_PLUME_S + 1] * ratio) - p_inf
+    g2 = pe / (1.0 + c[K_PLUME_S + 2] * ratio) - p_inf
+    g3 = pe / (1.0 + c[K_PLUME_S + 3] * ratio) - p_inf
+    g4 = pe / (1.0 + c[K_PLUME_S + 4] * ratio) - p_inf
+    g5 = pe / (1.0 + c[K_PLUME_S + 5] * ratio) - p_inf
+    kc = kt * npl.cos_psi_aftbody
+    # _interp(x_lip, ...) of every mode: the index and the weight once
+    x0, dx = c[K_CUM_X0_M], c[K_CUM_DX_M]
+    x_lip = fb.cowl_lip_x_m
+    j = int((x_lip - x0) / dx)
+    if j < 0:
+        j = 0
+    elif j > len(cum[0]) - 2:
+        j = len(cum[0]) - 2
+    f = (x_lip - (x0 + j * dx)) / dx
     n1 = n2 = n3 = 0.0
-    if flex:
-        # aerodynamic loads x lift_multiplier, propulsive (inlet force, plume) x thrust_multiplier
-        kl = c[K_KL]
-        fzu_lf, fzu_uf, fzu_ua = kl * flf * clf, -kl * fuf * cuf, -kl * fua * cua
-        fzn = kl * fn * cn / len_n
-        fz_el_n = kl * fz_el
-        ratio = pe / p_inf - 1.0
-        for i in range(3):
-            q = (fzu_lf * c[K_MEAN_LF + i] + fzu_uf * c[K_MEAN_UF + i] + fzu_ua * c[K_MEAN_UA + i]
-                 + fz_in * c[K_PHI_CORNER + i] + fz_el_n * c[K_PHI_ELEV + i])
-            # nacelle load spread uniformly over [x_lip, x_exit]
-            q += fzn * (c[K_CUM_EXIT + i] - _interp(x_lip, c[K_CUM_X0], c[K_CUM_DX], cum[i]))
-            # plume pressure at the Gauss nodes of the lower aftbody
-            acc = 0.0
-            for j in range(_N_PLUME_NODES):
-                acc += c[K_PLUME_W + i * _N_PLUME_NODES + j] * (
-                    pe / (1.0 + c[K_PLUME_S + j] * ratio) - p_inf)
-            q += kt * cpa * acc
-            q *= c[K_INV_MM + i]
-            if i == 0:
-                n1 = q
-            elif i == 1:
-                n2 = q
-            else:
-                n3 = q
-    if not (thrust == thrust and lift == lift and drag == drag and m_y == m_y
-            and n1 == n1 and n2 == n2 and n3 == n3):
+    for i in range(_N_MODES):
+        q = (fzu_lf * c[K_MEAN_SHAPE_LOWER_FOREBODY + i] + fzu_uf * c[K_MEAN_SHAPE_UPPER_FOREBODY + i]
+             + fzu_ua * c[K_MEAN_SHAPE_UPPER_AFTBODY + i] + fz_in * c[K_SHAPE_CORNER + i]
+             + fz_el_n * c[K_SHAPE_ELEVATOR + i])
+        ys = cum[i]
+        q += fzn * (c[K_CUM_SHAPE_EXIT_M + i] - (ys[j] + f * (ys[j + 1] - ys[j])))
+        w = K_PLUME_WEIGHT_M + i * _N_PLUME_NODES
+        acc = 0.0
+        acc += c[w] * g0
+        acc += c[w + 1] * g1
+        acc += c[w + 2] * g2
+        acc += c[w + 3] * g3
+        acc += c[w + 4] * g4
+        acc += c[w + 5] * g5
+        q += kc * acc
+        q *= c[K_INV_MODAL_MASS_M_KG + i]
+        if i == 0:
+            n1 = q
+        elif i == 1:
+            n2 = q
+        else:
+            n3 = q
+    return ModalForces(n1, n2, n3)
+
+
+def truth_model_stages(c, cum, v: float, alpha: float, h: float, de: float, phi: float,
+                       e1: float, e2: float, e3: float):
+    """All the stages at one state: ``(KernelLoads, Freestream)`` (the derivative reuses the
+    free stream's sin/cos alpha).  See :func:`truth_model_loads`."""
+    fs = freestream_stage(c, v, alpha, h, de, phi)
+    geo = bent_geometry_stage(c, de, e1, e2, e3)
+    fb = forebody_stage(c, fs, geo, v, alpha)
+    en = inlet_scramjet_stage(c, fs, geo, fb, phi)
+    npl = nozzle_plume_stage(c, fs, geo, fb, en, phi)
+    # the propulsive moment and force (inlet plane, exit, plume), summed in this order
+    m_prop = en.moment_inlet_N_m_m
+    m_prop += npl.moment_exit_N_m_m
+    m_prop += npl.moment_plume_N_m_m
+    fx_prop = en.fx_inlet_N_m + npl.fx_exit_N_m + npl.fx_plume_N_m
+    fz_prop = en.fz_inlet_N_m + npl.fz_exit_N_m + npl.fz_plume_N_m
+    # the external aerodynamic panels, summed in this order
+    up = upper_surfaces_stage(c, fs, geo, alpha)
+    nac = nacelle_stage(c, fs, geo, fb, npl, alpha)
+    el = control_surface_stage(c, fs, geo, alpha)
+    m_y = m_prop
+    m_y += fb.moment_N_m_m
+    m_y += up.moment_forebody_N_m_m
+    m_y += up.moment_aftbody_N_m_m
+    m_y += nac.moment_N_m_m
+    m_y += el.moment_N_m_m
+    fx_a = fb.fx_N_m
+    fx_a += up.fx_forebody_N_m
+    fx_a += up.fx_aftbody_N_m
+    fx_a += nac.fx_N_m
+    fx_a += el.fx_N_m
+    fz_a = fb.fz_N_m
+    fz_a += up.fz_forebody_N_m
+    fz_a += up.fz_aftbody_N_m
+    fz_a += nac.fz_N_m
+    fz_a += el.fz_N_m
+    aero = skin_friction_stage(c, fs, fb, up, nac, el, npl, ForceSums(fx_a, fz_a, m_y))
+    bk = bookkeeping_stage(c, fs, aero, fx_prop, fz_prop, m_prop)
+    mf = modal_forces_stage(c, cum, fs, fb, en, npl, up, nac, el)
+    if not (bk.thrust_N_m == bk.thrust_N_m and bk.lift_N_m == bk.lift_N_m
+            and bk.drag_N_m == bk.drag_N_m and bk.pitch_moment_N_m_m == bk.pitch_moment_N_m_m
+            and mf.n1_m_s2 == mf.n1_m_s2 and mf.n2_m_s2 == mf.n2_m_s2 and mf.n3_m_s2 == mf.n3_m_s2):
         # a relation left its domain somewhere (compiled kernel variants return NaN):
         # the plain-Python re-run raises the error that names it
         domain_error(ERR_VELOCITY, math.nan, 0.0, math.inf)
-    return (thrust, lift, drag, m_y, n1, n2, n3, mach, qbar, a_inf, beta, x_lip, capture, mdot,
-            choke, m3, me, pe, thrust + x_fwd, z_up)
+    loads = KernelLoads(bk.thrust_N_m, bk.lift_N_m, bk.drag_N_m, bk.pitch_moment_N_m_m,
+                        mf.n1_m_s2, mf.n2_m_s2, mf.n3_m_s2, fs.mach, fs.dynamic_pressure_Pa,
+                        fs.speed_of_sound_m_s, fb.bow_shock_angle_rad, fb.cowl_lip_x_m,
+                        fb.capture_height_m, fb.mass_flow_kg_s_m, en.choking_ratio,
+                        en.combustor_mach, en.exit_mach, en.exit_pressure_Pa,
+                        bk.force_x_forward_N_m, bk.force_z_up_N_m)
+    return loads, fs
+
+
+def truth_model_loads(c, cum, v: float, alpha: float, h: float, de: float, phi: float,
+                      e1: float, e2: float, e3: float) -> KernelLoads:
+    """Forces, moment, modal forces and diagnostics at one state: the hot path.
+
+    ``c`` is the constant vector (:data:`CONSTANTS`, indices ``K_*``), ``cum`` the three
+    cumulative mode-shape integrals.  Plain Python or compiled (:mod:`hsv_components.jit`);
+    returns the named tuple :class:`KernelLoads` (fields :data:`LOAD_FIELDS`).
+    """
+    return truth_model_stages(c, cum, v, alpha, h, de, phi, e1, e2, e3)[0]
+
+
+def truth_model_load_values(c, cum, v: float, alpha: float, h: float, de: float, phi: float,
+                            e1: float, e2: float, e3: float) -> tuple:
+    """:func:`truth_model_loads` as a plain tuple in the order of :data:`LOAD_FIELDS` (the
+    Python boundary: numba returns a plain tuple to Python 0.5 us faster than a named one;
+    :meth:`TruthModelLoads.from_kernel` reads it by the positions of the names)."""
+    return truth_model_loads(c, cum, v, alpha, h, de, phi, e1, e2, e3)[0:N_LOADS]
 
 
 def truth_model_derivatives(c, cum, x, u, out) -> None:
@@ -419,31 +695,41 @@ def truth_model_derivatives(c, cum, x, u, out) -> None:
     e2d = x[8]
     e3 = x[9]
     e3d = x[10]
-    ld = truth_model_loads(c, cum, v, alpha, h, u[0], u[1], e1, e2, e3)
-    thrust, lift, drag, m_y = ld[0], ld[1], ld[2], ld[3]
+    ld, fs = truth_model_stages(c, cum, v, alpha, h, u[0], u[1], e1, e2, e3)
+    thrust, lift, drag, m_y = ld.thrust_N_m, ld.lift_N_m, ld.drag_N_m, ld.pitch_moment_N_m_m
     gamma = theta - alpha
-    sa, ca = math.sin(alpha), math.cos(alpha)
-    inv_m = c[K_INV_M]
-    g = c[K_G]
+    sa, ca = fs.sin_alpha, fs.cos_alpha
+    inv_m = c[K_INV_MASS_M_KG]
+    g = c[K_GRAVITY_M_S2]
     cg = math.cos(gamma)
     out[0] = (thrust * ca - drag) * inv_m - g * math.sin(gamma)
-    vr = v / (c[K_RE] + h) if c[K_CURV] != 0.0 else 0.0
+    vr = v / (c[K_EARTH_RADIUS_M] + h) if c[K_EARTH_CURVATURE] != 0.0 else 0.0
     out[1] = -(lift + thrust * sa) * inv_m / v + q + (g / v - vr) * cg
-    out[2] = m_y * c[K_INV_I]
+    out[2] = m_y * c[K_INV_PITCH_INERTIA_1_KG_M]
     out[3] = v * math.sin(gamma)
     out[4] = q
-    if c[K_FLEX] != 0.0:
+    if c[K_FLEXIBLE] != 0.0:
         out[5] = e1d
-        out[6] = -c[K_TZW] * e1d - c[K_OMEGA2] * e1 + ld[4]
+        out[6] = -c[K_TWO_ZETA_OMEGA_RAD_S] * e1d - c[K_OMEGA2_RAD2_S2] * e1 + ld.modal_force_1_m_s2
         out[7] = e2d
-        out[8] = -c[K_TZW + 1] * e2d - c[K_OMEGA2 + 1] * e2 + ld[5]
+        out[8] = -c[K_TWO_ZETA_OMEGA_RAD_S + 1] * e2d - c[K_OMEGA2_RAD2_S2 + 1] * e2 + ld.modal_force_2_m_s2
         out[9] = e3d
-        out[10] = -c[K_TZW + 2] * e3d - c[K_OMEGA2 + 2] * e3 + ld[6]
+        out[10] = -c[K_TWO_ZETA_OMEGA_RAD_S + 2] * e3d - c[K_OMEGA2_RAD2_S2 + 2] * e3 + ld.modal_force_3_m_s2
     else:
         for i in range(5, 11):
             out[i] = 0.0
 
 
+#: the stages in the order truth_model_stages runs them (each compiled, each tested)
+STAGES = (freestream_stage, bent_geometry_stage, forebody_stage, inlet_scramjet_stage,
+          nozzle_plume_stage, upper_surfaces_stage, nacelle_stage, control_surface_stage,
+          skin_friction_stage, bookkeeping_stage, modal_forces_stage)
+# each stage is compiled on its own (and tested so) and, at numba's IR level, into
+# truth_model_stages: no call, no copy of the named tuples (measured: 1.39 -> 1.22 us per
+# derivative in DOPRI5; truth_model_stages itself stays a call, inlining it gained nothing
+# measurable and cost 8 s more of first compilation)
+for _stage in STAGES:
+    setattr(_stage, KERNEL_OPTIONS_ATTRIBUTE, {"inline": "always"})
 _KERNELS: dict = {}
 _PY_RK4 = bind_rk4(truth_model_derivatives)
 _PY_DOPRI54 = bind_dopri54(truth_model_derivatives)
@@ -460,8 +746,10 @@ def _compiled_kernels() -> dict:
         bindings["model_derivatives"] = truth_model_derivatives
         funcs = list(gasdynamics.KERNEL_HELPERS) + list(atmosphere.KERNEL_HELPERS) + [
             aerodynamics.turn_flow, aerodynamics.plume_pressure_integrals,
-            aerodynamics.skin_friction_stress, propulsion.scramjet, _interp,
-            truth_model_loads, truth_model_derivatives, rk4_advance, dopri54_advance]
+            aerodynamics.skin_friction_stress, propulsion.scramjet, _interp, *STAGES,
+            truth_model_stages, truth_model_loads, truth_model_load_values, truth_model_derivatives,
+            rk4_advance,
+            dopri54_advance]
         _KERNELS.update(compile_kernel(funcs, bindings, tag="truth_model"))
     return _KERNELS
 
@@ -509,76 +797,76 @@ class TruthModel:
         z_upper_cg = xcg * math.tan(tu)
         mm = modal_model(p)
         self.modal = mm
-        c = [0.0] * N_CONSTANTS
-        c[K_CHECK_ENV] = 1.0 if check_envelope else 0.0
-        c[K_CHECK_INP] = 1.0 if check_inputs else 0.0
-        c[K_ATM] = float(ATMOSPHERE_CODES[p.atmosphere])
-        c[K_MACH_LO], c[K_MACH_HI] = p.mach_range
-        c[K_H_LO], c[K_H_HI] = p.altitude_range_m
-        c[K_A_LO], c[K_A_HI] = p.alpha_range_rad
-        c[K_DE_LO], c[K_DE_HI] = p.elevator_range_rad
-        c[K_PHI_LO], c[K_PHI_HI] = p.fuel_air_ratio_range
-        c[K_LF], c[K_LN], c[K_L] = lf, ln, L
-        c[K_TAU_U], c[K_TAU_L], c[K_XCG] = tu, tl, xcg
-        c[K_Z_COWL], c[K_X_EXIT] = self.z_cowl_m, self.x_exit_m
-        c[K_AFT_ANGLE], c[K_AFT_LEN] = self.aft_angle_rad, self.aft_surface_length_m
-        c[K_LF_LEN] = lf / math.cos(tl)
-        c[K_UF_LEN] = xcg / math.cos(tu)
-        c[K_UA_LEN] = (L - xcg) / math.cos(tu)
-        # panel reference points relative to the c.g.
-        c[K_R_LF_X], c[K_R_LF_Z] = 0.5 * lf - xcg, 0.5 * self.z_corner_m - zcg
-        c[K_R_UF_X], c[K_R_UF_Z] = 0.5 * xcg - xcg, 0.5 * z_upper_cg - zcg
-        c[K_R_UA_X], c[K_R_UA_Z] = 0.5 * (xcg + L) - xcg, 0.5 * (z_upper_cg + self.z_tail_m) - zcg
-        c[K_R_IN_X], c[K_R_IN_Z] = lf - xcg, self.z_engine_m - zcg
-        c[K_R_EX_X], c[K_R_EX_Z] = self.x_exit_m - xcg, self.z_engine_m - zcg
-        c[K_R_A0_X], c[K_R_A0_Z] = self.x_exit_m - xcg, self.z_corner_m - zcg
-        c[K_R_EL_X], c[K_R_EL_Z] = p.elevator_x_m - xcg, p.elevator_z_m - zcg
-        c[K_COWL_RZ] = self.z_cowl_m - zcg
-        c[K_LIP_LO], c[K_LIP_HI] = p.cowl_lip_range_m
-        c[K_INLET_SHOCK] = 1.0 if p.inlet_turning_shock else 0.0
-        c[K_AD], c[K_AN] = p.diffuser_area_ratio, p.nozzle_area_ratio
-        c[K_ETA_C], c[K_FST] = p.dispersed_combustion_efficiency, p.stoichiometric_fuel_air_ratio
-        c[K_HF], c[K_CHORD_E] = p.fuel_heating_value_J_kg, p.elevator_chord_m
-        c[K_KCF], c[K_TW] = p.skin_friction_factor, p.wall_temperature_K
-        c[K_FLEX] = 1.0 if p.flexible else 0.0
-        # the dispersed mass and inertia (mass_multiplier, pitch_inertia_multiplier)
-        c[K_INV_M], c[K_INV_I] = 1.0 / p.dispersed_mass_kg_m, 1.0 / p.pitch_inertia_kg_m2_m
-        c[K_G], c[K_RE] = p.gravity_m_s2, p.earth_radius_m
-        c[K_CURV] = 1.0 if p.earth_curvature else 0.0
-        # structure: mode shapes at the stations, panel means, cumulative integrals
-        for i in range(3):
-            c[K_PHI_NOSE + i] = float(mm.shape(i, 0.0))
-            c[K_PHI_CORNER + i] = float(mm.shape(i, lf))
-            c[K_PHI_EXIT + i] = float(mm.shape(i, self.x_exit_m))
-            c[K_PHI_TAIL + i] = float(mm.shape(i, L))
-            c[K_PHI_ELEV + i] = float(mm.shape(i, p.elevator_x_m))
-            c[K_DPHI_ELEV + i] = float(mm.slope(i, p.elevator_x_m))
-            c[K_MEAN_LF + i] = mm.mean_shape(i, 0.0, lf)
-            c[K_MEAN_UF + i] = mm.mean_shape(i, 0.0, xcg)
-            c[K_MEAN_UA + i] = mm.mean_shape(i, xcg, L)
-            c[K_INV_MM + i] = 1.0 / mm.modal_mass_kg_m[i]
-            w, z = p.mode_frequencies_rad_s[i], p.mode_damping_ratios[i]
-            c[K_OMEGA2 + i] = w * w
-            c[K_TZW + i] = 2.0 * z * w
-        tabs = [mm.cumulative_table(i) for i in range(3)]
+        shape = [[float(mm.shape(i, xs_)) for i in range(_N_MODES)]
+                 for xs_ in (0.0, lf, self.x_exit_m, L, p.elevator_x_m)]
+        tabs = [mm.cumulative_table(i) for i in range(_N_MODES)]
         xs = tabs[0][0]
-        c[K_CUM_X0], c[K_CUM_DX] = float(xs[0]), float(xs[1] - xs[0])
+        cum_x0, cum_dx = float(xs[0]), float(xs[1] - xs[0])
         cum = [[float(v) for v in t[1]] for t in tabs]
-        for i in range(3):
-            c[K_CUM_EXIT + i] = _interp(self.x_exit_m, c[K_CUM_X0], c[K_CUM_DX], cum[i])
         nodes, weights = np.polynomial.legendre.leggauss(_N_PLUME_NODES)
         s_frac = 0.5 * (nodes + 1.0)
         x_nodes = self.x_exit_m + s_frac * dx_aft
-        for j in range(_N_PLUME_NODES):
-            c[K_PLUME_S + j] = float(s_frac[j])
-            for i in range(3):
-                # weight_j * phi_i(x_j) * (ds = L_s/2 d(node)) folded together
-                c[K_PLUME_W + i * _N_PLUME_NODES + j] = float(
-                    0.5 * self.aft_surface_length_m * weights[j] * mm.shape(i, x_nodes[j]))
-        c[K_KT], c[K_KL] = p.thrust_multiplier, p.lift_multiplier
-        c[K_DKL] = p.lift_multiplier - 1.0
-        c[K_DKD] = p.drag_multiplier - 1.0
-        c[K_DKM] = p.pitch_moment_multiplier - 1.0
+        # weight_j * phi_i(x_j) * (ds = L_s/2 d(node)) folded together, mode-major
+        plume_w = [float(0.5 * self.aft_surface_length_m * weights[j] * mm.shape(i, x_nodes[j]))
+                   for i in range(_N_MODES) for j in range(_N_PLUME_NODES)]
+        omega = p.mode_frequencies_rad_s
+        zeta = p.mode_damping_ratios
+        record = dict(
+            CHECK_ENVELOPE=1.0 if check_envelope else 0.0,
+            CHECK_INPUTS=1.0 if check_inputs else 0.0,
+            ATMOSPHERE_CODE=float(ATMOSPHERE_CODES[p.atmosphere]),
+            FLEXIBLE=1.0 if p.flexible else 0.0,
+            INLET_SHOCK=1.0 if p.inlet_turning_shock else 0.0,
+            EARTH_CURVATURE=1.0 if p.earth_curvature else 0.0,
+            MACH_LO=p.mach_range[0], MACH_HI=p.mach_range[1],
+            ALTITUDE_LO_M=p.altitude_range_m[0], ALTITUDE_HI_M=p.altitude_range_m[1],
+            ALPHA_LO_RAD=p.alpha_range_rad[0], ALPHA_HI_RAD=p.alpha_range_rad[1],
+            ELEVATOR_LO_RAD=p.elevator_range_rad[0], ELEVATOR_HI_RAD=p.elevator_range_rad[1],
+            FUEL_AIR_LO=p.fuel_air_ratio_range[0], FUEL_AIR_HI=p.fuel_air_ratio_range[1],
+            FOREBODY_LENGTH_M=lf, ENGINE_LENGTH_M=ln, LENGTH_M=L, TAU_UPPER_RAD=tu,
+            TAU_LOWER_RAD=tl, CG_X_M=xcg, COWL_Z_M=self.z_cowl_m, EXIT_X_M=self.x_exit_m,
+            AFT_ANGLE_RAD=self.aft_angle_rad, AFT_SURFACE_LENGTH_M=self.aft_surface_length_m,
+            LOWER_FOREBODY_PANEL_M=lf / math.cos(tl),
+            UPPER_FOREBODY_PANEL_M=xcg / math.cos(tu),
+            UPPER_AFTBODY_PANEL_M=(L - xcg) / math.cos(tu),
+            LIP_LO_M=p.cowl_lip_range_m[0], LIP_HI_M=p.cowl_lip_range_m[1],
+            ELEVATOR_CHORD_M=p.elevator_chord_m,
+            # panel reference points relative to the c.g.
+            ARM_LOWER_FOREBODY_X_M=0.5 * lf - xcg, ARM_LOWER_FOREBODY_Z_M=0.5 * self.z_corner_m - zcg,
+            ARM_UPPER_FOREBODY_X_M=0.5 * xcg - xcg, ARM_UPPER_FOREBODY_Z_M=0.5 * z_upper_cg - zcg,
+            ARM_UPPER_AFTBODY_X_M=0.5 * (xcg + L) - xcg,
+            ARM_UPPER_AFTBODY_Z_M=0.5 * (z_upper_cg + self.z_tail_m) - zcg,
+            ARM_INLET_X_M=lf - xcg, ARM_INLET_Z_M=self.z_engine_m - zcg,
+            ARM_EXIT_X_M=self.x_exit_m - xcg, ARM_EXIT_Z_M=self.z_engine_m - zcg,
+            ARM_AFTBODY_START_X_M=self.x_exit_m - xcg, ARM_AFTBODY_START_Z_M=self.z_corner_m - zcg,
+            ARM_ELEVATOR_X_M=p.elevator_x_m - xcg, ARM_ELEVATOR_Z_M=p.elevator_z_m - zcg,
+            ARM_COWL_Z_M=self.z_cowl_m - zcg,
+            DIFFUSER_AREA_RATIO=p.diffuser_area_ratio, NOZZLE_AREA_RATIO=p.nozzle_area_ratio,
+            COMBUSTION_EFFICIENCY=p.dispersed_combustion_efficiency,
+            STOICH_FUEL_AIR_RATIO=p.stoichiometric_fuel_air_ratio,
+            HEATING_VALUE_J_KG=p.fuel_heating_value_J_kg,
+            SKIN_FRICTION_FACTOR=p.skin_friction_factor, WALL_TEMPERATURE_K=p.wall_temperature_K,
+            # the dispersed mass and inertia (mass_multiplier, pitch_inertia_multiplier)
+            INV_MASS_M_KG=1.0 / p.dispersed_mass_kg_m,
+            INV_PITCH_INERTIA_1_KG_M=1.0 / p.pitch_inertia_kg_m2_m,
+            GRAVITY_M_S2=p.gravity_m_s2, EARTH_RADIUS_M=p.earth_radius_m,
+            CUM_X0_M=cum_x0, CUM_DX_M=cum_dx,
+            SHAPE_NOSE=shape[0], SHAPE_CORNER=shape[1], SHAPE_EXIT=shape[2], SHAPE_TAIL=shape[3],
+            SHAPE_ELEVATOR=shape[4],
+            SLOPE_ELEVATOR_1_M=[float(mm.slope(i, p.elevator_x_m)) for i in range(_N_MODES)],
+            MEAN_SHAPE_LOWER_FOREBODY=[mm.mean_shape(i, 0.0, lf) for i in range(_N_MODES)],
+            MEAN_SHAPE_UPPER_FOREBODY=[mm.mean_shape(i, 0.0, xcg) for i in range(_N_MODES)],
+            MEAN_SHAPE_UPPER_AFTBODY=[mm.mean_shape(i, xcg, L) for i in range(_N_MODES)],
+            CUM_SHAPE_EXIT_M=[_interp(self.x_exit_m, cum_x0, cum_dx, cum[i]) for i in range(_N_MODES)],
+            INV_MODAL_MASS_M_KG=[1.0 / mm.modal_mass_kg_m[i] for i in range(_N_MODES)],
+            OMEGA2_RAD2_S2=[omega[i] * omega[i] for i in range(_N_MODES)],
+            TWO_ZETA_OMEGA_RAD_S=[2.0 * zeta[i] * omega[i] for i in range(_N_MODES)],
+            PLUME_S=[float(v) for v in s_frac], PLUME_WEIGHT_M=plume_w,
+            THRUST_MULTIPLIER=p.thrust_multiplier, LIFT_MULTIPLIER=p.lift_multiplier,
+            LIFT_INCREMENT=p.lift_multiplier - 1.0, DRAG_INCREMENT=p.drag_multiplier - 1.0,
+            MOMENT_INCREMENT=p.pitch_moment_multiplier - 1.0,
+        )
+        c = CONSTANTS.pack(record)
         self._c = c
         self._cum = cum
         self._c_arr = np.array(c)
@@ -587,7 +875,7 @@ class TruthModel:
         if jit and not kernels:
             raise ValueError("TruthModel(jit=True): numba is not available (or HSV_COSIM_JIT=0)")
         self.jit = bool(kernels)
-        self._k_loads = kernels.get("truth_model_loads")
+        self._k_loads = kernels.get("truth_model_load_values")
         self._k_deriv = kernels.get("truth_model_derivatives")
         self._k_rk4 = kernels.get("rk4_advance")
         self._k_dopri54 = kernels.get("dopri54_advance")
@@ -616,7 +904,8 @@ class TruthModel:
     # ------------------------------------------------------------------------------------
     def _evaluate(self, v: float, alpha: float, h: float, de: float, phi: float,
                   e1: float, e2: float, e3: float) -> tuple:
-        """:func:`truth_model_loads` compiled, or in plain Python (which raises the named error)."""
+        """The loads in the order of :data:`LOAD_FIELDS`: :func:`truth_model_load_values`
+        compiled, or :func:`truth_model_loads` in plain Python (which raises the named error)."""
         if self._k_loads is not None:
             try:
                 return self._k_loads(self._c_arr, self._cum_arr, v, alpha, h, de, phi, e1, e2, e3)
@@ -629,13 +918,7 @@ class TruthModel:
         r = self._evaluate(float(x[_S.VELOCITY]), float(x[_S.ALPHA]), float(x[_S.ALTITUDE]),
                            float(u[_I.ELEVATOR]), float(u[_I.FUEL_AIR_RATIO]),
                            float(x[_S.ETA1]), float(x[_S.ETA2]), float(x[_S.ETA3]))
-        return TruthModelLoads(
-            thrust_N_m=r[0], lift_N_m=r[1], drag_N_m=r[2], pitch_moment_N_m_m=r[3],
-            modal_force_m_s2=(r[4], r[5], r[6]), mach=r[7], dynamic_pressure_Pa=r[8],
-            speed_of_sound_m_s=r[9], bow_shock_angle_rad=r[10], cowl_lip_x_m=r[11],
-            capture_height_m=r[12], mass_flow_kg_s_m=r[13], choking_ratio=r[14],
-            combustor_mach=r[15], nozzle_exit_mach=r[16], nozzle_exit_pressure_Pa=r[17],
-            force_x_forward_N_m=r[18], force_z_up_N_m=r[19])
+        return TruthModelLoads.from_kernel(r)
 
     def derivatives(self, t: float, x, u, params=None) -> np.ndarray:
         """State derivative of thesis Eq. 2.1--2.6 (python-control's ``f(t, x, u, params)``).
