@@ -67,7 +67,8 @@ def compile_kernel(functions: Iterable[Callable], bindings: dict[str, Callable],
     Parameters
     ----------
     functions : iterable of functions
-        The functions to compile, each under its own ``__name__``.
+        The functions to compile, each under its own ``__name__``; a function's
+        :data:`KERNEL_OPTIONS_ATTRIBUTE` attribute, if it has one, adds ``numba.njit`` options.
     bindings : dict
         Global name -> function to use *instead* of what the name means in the defining
         module (a kernel variant or an error hook); compiled too.

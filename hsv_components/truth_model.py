@@ -55,6 +55,13 @@ the cowl and the inlet; the aftbody tilt changes the plume surface and the eleva
 local incidence).  Forces act at the undeformed panel positions (small deflection).
 Generalized forces N_i integrate the vertical surface loads against phi_i (Eq. 2.6).
 
+Kernel: one evaluation is a sequence of named stages (:data:`STAGES`, from
+:func:`freestream_stage` to :func:`modal_forces_stage`, run by :func:`truth_model_stages`), each
+a compiled function of its own returning a named tuple; the constants are read from one vector
+whose layout (:data:`CONSTANTS`) and index constants ``K_*`` are generated from named fields,
+and the loads come back as the named tuple :class:`KernelLoads` (``docs/truth_model.md``, "The
+kernel").
+
 Assumptions the literature leaves open are listed in ``docs/truth_model.md``.
 """
 from __future__ import annotations
@@ -575,22 +582,24 @@ def modal_forces_stage(c, cum, fs: Freestream, fb: Forebody, en: Engine, npl: No
     g4 = pe / (1.0 + c[K_PLUME_S + 4] * ratio) - p_inf
     g5 = pe / (1.0 + c[K_PLUME_S + 5] * ratio) - p_inf
     kc = kt * npl.cos_psi_aftbody
-    # _interp(x_lip, ...) of every mode: the index and the weight once
+    # _interp(x_lip, ...) of every mode: the index and the weight once; ``cum`` is flat,
+    # mode-major (no row views: a view of a compiled array costs two atomic reference counts)
     x0, dx = c[K_CUM_X0_M], c[K_CUM_DX_M]
     x_lip = fb.cowl_lip_x_m
+    n_cum = len(cum) // _N_MODES
     j = int((x_lip - x0) / dx)
     if j < 0:
         j = 0
-    elif j > len(cum[0]) - 2:
-        j = len(cum[0]) - 2
+    elif j > n_cum - 2:
+        j = n_cum - 2
     f = (x_lip - (x0 + j * dx)) / dx
     n1 = n2 = n3 = 0.0
     for i in range(_N_MODES):
         q = (fzu_lf * c[K_MEAN_SHAPE_LOWER_FOREBODY + i] + fzu_uf * c[K_MEAN_SHAPE_UPPER_FOREBODY + i]
              + fzu_ua * c[K_MEAN_SHAPE_UPPER_AFTBODY + i] + fz_in * c[K_SHAPE_CORNER + i]
              + fz_el_n * c[K_SHAPE_ELEVATOR + i])
-        ys = cum[i]
-        q += fzn * (c[K_CUM_SHAPE_EXIT_M + i] - (ys[j] + f * (ys[j + 1] - ys[j])))
+        jj = i * n_cum + j
+        q += fzn * (c[K_CUM_SHAPE_EXIT_M + i] - (cum[jj] + f * (cum[jj + 1] - cum[jj])))
         w = K_PLUME_WEIGHT_M + i * _N_PLUME_NODES
         acc = 0.0
         acc += c[w] * g0
@@ -668,7 +677,7 @@ def truth_model_loads(c, cum, v: float, alpha: float, h: float, de: float, phi: 
     """Forces, moment, modal forces and diagnostics at one state: the hot path.
 
     ``c`` is the constant vector (:data:`CONSTANTS`, indices ``K_*``), ``cum`` the three
-    cumulative mode-shape integrals.  Plain Python or compiled (:mod:`hsv_components.jit`);
+    cumulative mode-shape integrals on the grid CUM_X0_M + j CUM_DX_M, one after the other.  Plain Python or compiled (:mod:`hsv_components.jit`);
     returns the named tuple :class:`KernelLoads` (fields :data:`LOAD_FIELDS`).
     """
     return truth_model_stages(c, cum, v, alpha, h, de, phi, e1, e2, e3)[0]
@@ -868,9 +877,9 @@ class TruthModel:
         )
         c = CONSTANTS.pack(record)
         self._c = c
-        self._cum = cum
+        self._cum = [v for row in cum for v in row]  # flat, mode-major
         self._c_arr = np.array(c)
-        self._cum_arr = np.array(cum)
+        self._cum_arr = np.array(self._cum)
         kernels = _compiled_kernels() if (JIT_ENABLED if jit is None else jit) else {}
         if jit and not kernels:
             raise ValueError("TruthModel(jit=True): numba is not available (or HSV_COSIM_JIT=0)")

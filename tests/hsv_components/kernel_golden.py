@@ -5,9 +5,15 @@ loads, an RK4 and a Dormand--Prince transient) over trims at several Mach number
 perturbed states and dispersed / rigid / alternative-atmosphere parameter records, recorded with
 the kernel *before* it was split into named stages (commit fd4104f, one 222-line function).
 ``tests/hsv_components/test_truth_kernel_stages.py`` asserts the staged kernel gives them bit for
-bit.  Record again (a deliberate change of the physics) with::
+bit.  The file also holds (``"intermediates"``) the local variables of that one function at the
+48 nominal, rigid and inviscid states, by their names there (``t_inf``, ``beta``, ``x_lip``,
+...), recorded once by running its source with ``return locals()`` added; each stage's test
+compares its named results with them.  Record the results again (a deliberate change of the
+physics) with::
 
     PYTHONPATH=. python tests/hsv_components/kernel_golden.py
+
+which keeps the recorded intermediates (the one function they came from no longer exists).
 """
 from __future__ import annotations
 
@@ -108,6 +114,8 @@ def record() -> dict:
 
 if __name__ == "__main__":
     data = record()
+    if GOLDEN_PATH.exists():
+        data["intermediates"] = json.loads(GOLDEN_PATH.read_text()).get("intermediates", [])
     GOLDEN_PATH.parent.mkdir(exist_ok=True)
     GOLDEN_PATH.write_text(json.dumps(data, indent=0) + "\n")
     print(f"{len(data['cases'])} cases, {len(data['transients'])} transients -> {GOLDEN_PATH}")

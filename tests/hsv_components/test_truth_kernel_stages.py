@@ -303,3 +303,44 @@ def test_every_stage_is_compiled_and_tested():
     if JIT_ENABLED:
         k = tm._compiled_kernels()
         assert all(hasattr(k[f.__name__], "py_func") for f in tm.STAGES)
+    if JIT_ENABLED:
+        assert all(k[f.__name__].targetoptions.get("inline") == "always" for f in tm.STAGES)
+
+
+# ---------------------------------------------------------------------------------------
+# the gas-dynamics entry points the kernel's cuts use: the same bits and errors as the full ones
+# ---------------------------------------------------------------------------------------
+
+def test_oblique_shock_flow_is_oblique_shock_without_the_wave_angle():
+    from hsv_components import gasdynamics as gd
+    from hsv_components.errors import DetachedShockError
+    variant = gd.KERNEL_VARIANTS["oblique_shock_flow"]
+    for mach in (1.5, 3.0, 8.89, 12.0):
+        for theta in (1e-120, 1e-6, 0.02, 0.2, 0.35):
+            try:
+                full = gd.oblique_shock(mach, theta)
+            except DetachedShockError:
+                with pytest.raises(DetachedShockError):
+                    gd.oblique_shock_flow(mach, theta)
+                assert all(math.isnan(v) for v in variant(mach, theta))
+                continue
+            assert gd.oblique_shock_flow(mach, theta) == full[1:] == variant(mach, theta)
+
+
+def test_prandtl_meyer_expansion_from_angle_is_prandtl_meyer_expansion():
+    from hsv_components import gasdynamics as gd
+    from hsv_components.errors import PrandtlMeyerRangeError
+    variant = gd.KERNEL_VARIANTS["prandtl_meyer_expansion_from_angle"]
+    for mach in (1.0, 1.2, 4.0, 8.89, 12.0):
+        nu1 = gd.prandtl_meyer_angle_rad(mach)
+        room = gd.max_prandtl_meyer_angle_rad() - nu1
+        for turn in (0.0, 1e-9, 0.05, 0.5 * room, 0.999 * room):
+            full = gd.prandtl_meyer_expansion(mach, turn)
+            assert gd.prandtl_meyer_expansion_from_angle(mach, nu1, turn) == full
+            assert variant(mach, nu1, turn) == full
+        beyond = room + 0.01  # expansion to vacuum and beyond
+        with pytest.raises(PrandtlMeyerRangeError):
+            gd.prandtl_meyer_expansion_from_angle(mach, nu1, beyond)
+        assert all(math.isnan(v) for v in variant(mach, nu1, beyond))
+    assert gd.prandtl_meyer_expansion_from_angle(3.0, gd.prandtl_meyer_angle_rad(3.0, 1.3), 0.1, 1.3) \
+        == gd.prandtl_meyer_expansion(3.0, 0.1, 1.3)
