@@ -73,20 +73,22 @@ _CACHE_SUFFIX = ".build.json"
 
 @dataclass(frozen=True)
 class FmuSpec:
-    """One FMU: its model identifier (= the slave class name) and its script in ``fmus/``."""
+    """One FMU: its model identifier (= the slave class name) and its script in ``fmus/``;
+    ``kernels``: it runs the compiled model kernels, and ships their cache."""
 
     model_identifier: str
     script: str
+    kernels: bool = True
 
 
 #: every FMU of the project, in build order
 FMUS: tuple[FmuSpec, ...] = (
     FmuSpec("HsvTruthModelPlant", "hsv_plant_fmu.py"),
     FmuSpec("HsvCdmPlant", "hsv_cdm_plant_fmu.py"),
-    FmuSpec("HsvActuator", "hsv_actuator_fmu.py"),
+    FmuSpec("HsvActuator", "hsv_actuator_fmu.py", kernels=False),
     FmuSpec("HsvImcController", "hsv_imc_controller_fmu.py"),
     FmuSpec("HsvLqrController", "hsv_lqr_controller_fmu.py"),
-    FmuSpec("HsvSensor", "hsv_sensor_fmu.py"),
+    FmuSpec("HsvSensor", "hsv_sensor_fmu.py", kernels=False),
     FmuSpec("HsvZeroDynamicsController", "hsv_zero_dynamics_controller_fmu.py"),
 )
 
@@ -141,9 +143,70 @@ def source_hash(spec: FmuSpec) -> str:
         h.update(name.encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
     h.update(b"requirements\0" + requirements_text().encode())
     h.update(b"pythonfmu\0" + _pythonfmu_version().encode())
+    h.update(b"kernel cache\0" + (b"1" if _ships_kernels(spec) else b"0"))
     # not the Python version: the FMI library uses CPython's stable ABI, and an FMU built under
     # one supported Python runs under another (docs/fmus.md, "Python versions")
     return h.hexdigest()
+
+
+#: the folder of the compiled kernels inside an FMU's resources/ and next to the FMUs
+KERNEL_CACHE_NAME = "kernel_cache"
+_SHARED_KERNEL_CACHE = ".kernel_cache"
+_warmed: dict[str, Path] | None = None
+
+
+def _ships_kernels(spec: FmuSpec) -> bool:
+    from hsv_components.jit import JIT_ENABLED
+    return spec.kernels and JIT_ENABLED
+
+
+def compiled_kernel_folders() -> dict[str, Path]:
+    """Compile (or load) every model kernel ahead of time, once per process
+    (:func:`hsv_components.jit.warm_kernels`); cache folder name -> its path in the writable
+    kernel cache (empty without numba or without a writable cache: nothing is shipped)."""
+    global _warmed
+    if _warmed is None:
+        from hsv_components import jit
+        folders = jit.warm_kernels()
+        root = jit.cache_status().directory
+        _warmed = {} if root is None else {
+            name: Path(root) / name for name in folders.values() if (Path(root) / name).is_dir()}
+    return _warmed
+
+
+def _copy_kernel_folders(folders: dict[str, Path], dest: Path) -> None:
+    """Copy the kernels' cache files (``*.nbi``, ``*.nbc``) into ``dest/<folder>``."""
+    for name, src in folders.items():
+        target = dest / name
+        target.mkdir(parents=True, exist_ok=True)
+        for f in sorted(src.iterdir()):
+            if f.suffix in (".nbi", ".nbc") and f.is_file():
+                shutil.copyfile(f, target / f.name)
+
+
+def _share_kernels(dest_dir: Path, folders: dict[str, Path]) -> None:
+    """The shipped kernels also in ``<dest_dir>/.kernel_cache`` (read-only kernel cache of the
+    master: ``orchestration.run`` adds it), so that another user of the same FMU folder does
+    not compile them for the scenario checks either."""
+    shared = dest_dir / _SHARED_KERNEL_CACHE
+    missing = {n: p for n, p in folders.items() if not (shared / n).is_dir()}
+    if not missing:
+        return
+    tmp = dest_dir / f"{_SHARED_KERNEL_CACHE}.{os.getpid()}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    _copy_kernel_folders(missing, tmp)
+    shared.mkdir(exist_ok=True)
+    for name in missing:
+        try:
+            os.rename(tmp / name, shared / name)  # a complete folder or none
+        except OSError:  # another build was first
+            pass
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def shared_kernel_cache(fmu_dir: Path) -> Path:
+    """``<fmu_dir>/.kernel_cache``: the kernels shipped in the FMUs of that folder."""
+    return Path(fmu_dir) / _SHARED_KERNEL_CACHE
 
 
 def _cache_file(fmu: Path) -> Path:
@@ -171,11 +234,16 @@ def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, list[Path]]:
     req = stage / "requirements.txt"
     req.write_text(requirements_text())
     project.append(req)
+    kernels = compiled_kernel_folders() if _ships_kernels(spec) else {}
+    if kernels:  # resources/kernel_cache: the compiled kernels (hsv_fmu_support.slave adds it)
+        _copy_kernel_folders(kernels, stage / KERNEL_CACHE_NAME)
+        project.append(stage / KERNEL_CACHE_NAME)
     manifest = stage / MANIFEST_NAME
     manifest.write_text(json.dumps({
         "model_identifier": spec.model_identifier, "source_hash": source_hash(spec),
         "pythonfmu": _pythonfmu_version(),
         **{f"{pkg.name}_sha256": package_hash(pkg) for pkg in (LIBRARY_DIR, SUPPORT_DIR)},
+        "kernel_cache": sorted(kernels),
     }, indent=2) + "\n")
     project.append(manifest)
     return script, project
@@ -217,6 +285,8 @@ def build_fmu(spec: FmuSpec, dest_dir: str | Path | None = None, force: bool = F
             partial = fmu.with_name(fmu.name + ".partial")
             shutil.copyfile(built, partial)
             partial.replace(fmu)
+            if _ships_kernels(spec):
+                _share_kernels(dest_dir, compiled_kernel_folders())
     finally:
         sys.path[:] = saved_path
         for name in set(sys.modules) - saved_modules:  # the staged copies are gone

@@ -15,23 +15,54 @@ compiler needed) compiles the *same* functions to machine code.  Nothing is writ
   the allowed range.  The error path is slow; the normal path is compiled.
 
 :func:`compile_kernel` rebinds the globals of a set of functions so that they call each
-other's compiled versions, then compiles them with ``numba.njit(cache=True)`` (the cache is
-kept under ``$NUMBA_CACHE_DIR``, by default ``~/.cache/hsv-cosim/numba``, so that FMUs
-unzipped to fresh temporary folders do not recompile).  Without numba, or with
-``HSV_COSIM_JIT=0`` in the environment, :data:`JIT_ENABLED` is False and the models run the
-plain Python functions (same results, slower).
+other's compiled versions, then compiles them with ``numba.njit`` on first call.
+
+**Kernel cache** (compiling the truth model's kernels takes about 5 s, both models' about 8 s;
+loading them from the cache about 0.2 s).  numba's own cache is keyed by the *path* of each
+source file, so a copy of the library in a fresh folder (an FMU unzipped by an importer)
+misses it.  The kernels here use a cache of their own (:class:`_KernelCache`, built on numba's
+``FunctionCache``) keyed by *content*: one folder per kernel, ``<tag>-<digest>``, the digest
+being the SHA-256 of the module names and contents of all the kernel's source files, the same
+for the installed package and for any copy of it.  Where the cache lives
+(:func:`cache_status`):
+
+1. ``$NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/hsv-cosim/numba`` (default
+   ``~/.cache/hsv-cosim/numba``), if it can be written;
+2. else (an unwritable or missing home) a private folder in the temporary directory,
+   ``<tmp>/hsv-cosim-numba-<uid>`` (created mode 0700, refused unless this user owns it and
+   nobody else can write it), with a one-line warning: later processes find it too;
+3. else nothing is saved (a warning says so) and only the read-only caches below are used.
+
+Read-only caches are searched after it, in order: ``$HSV_COSIM_KERNEL_CACHE_PATH``
+(``os.pathsep``-separated folders) and the folders given to :func:`add_kernel_cache_dir`; an
+FMU adds the cache compiled at its build and shipped in its ``resources/kernel_cache``
+(``fmus/build.py``).  An entry found there is copied into the writable cache.  numba checks
+each entry against the numba version, the Python version and the CPU (a cache compiled on
+another CPU model is ignored and the kernel is compiled).
+
+:func:`compile_stats` counts the kernel compilations (cache misses) of the process and their
+time, for the progress output; :func:`on_compile` registers a callback called when one starts.
+:func:`warm_kernels` compiles (or loads) every kernel ahead of time.
+
+Without numba, or with ``HSV_COSIM_JIT=0`` in the environment, :data:`JIT_ENABLED` is False and
+the models run the plain Python functions (same results, slower).
 """
 from __future__ import annotations
 
 import hashlib
 import os
+import shutil
+import stat
+import sys
+import tempfile
+import threading
+import time
 import types
+from dataclasses import dataclass
 from typing import Callable, Iterable
 
 numba = None
 if os.environ.get("HSV_COSIM_JIT", "1").strip().lower() not in ("0", "false", "no", "off"):
-    os.environ.setdefault("NUMBA_CACHE_DIR",
-                          os.path.join(os.path.expanduser("~"), ".cache", "hsv-cosim", "numba"))
     try:
         import numba  # noqa: F811
     except ImportError:  # the models still run, in plain Python
@@ -39,6 +70,264 @@ if os.environ.get("HSV_COSIM_JIT", "1").strip().lower() not in ("0", "false", "n
 
 #: True when the hot paths are compiled with numba.
 JIT_ENABLED: bool = numba is not None
+
+
+# ---------------------------------------------------------------------------- kernel cache
+#: read-only kernel caches, searched after the writable one (see the module docstring)
+CACHE_PATH_ENV = "HSV_COSIM_KERNEL_CACHE_PATH"
+_EXTRA_DIRS: list[str] = []
+_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class CacheStatus:
+    """Where the kernel cache is: ``directory`` (None: nothing can be written), the folder that
+    was wanted (``wanted``), and ``message``: empty, or the one-line warning of a fallback."""
+
+    directory: str | None
+    wanted: str
+    message: str
+
+
+_STATUS: CacheStatus | None = None
+
+
+def wanted_cache_dir() -> str:
+    """``$NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/hsv-cosim/numba`` (``~/.cache/...``)."""
+    explicit = os.environ.get("NUMBA_CACHE_DIR", "").strip()
+    if explicit:
+        return os.path.abspath(explicit)
+    base = os.environ.get("XDG_CACHE_HOME", "").strip() or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.abspath(os.path.join(base, "hsv-cosim", "numba"))
+
+
+def _writable_dir(path: str) -> str | None:
+    """None if ``path`` exists (made now) and a file can be created in it, else the reason."""
+    try:
+        os.makedirs(path, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
+def _private_temp_dir() -> tuple[str | None, str]:
+    """``<tmp>/hsv-cosim-numba-<uid>``, mode 0700 and owned by this user; (path or None, reason).
+    The cache holds pickled machine code, so a folder someone else could write is refused."""
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    path = os.path.join(tempfile.gettempdir(), f"hsv-cosim-numba-{uid}")
+    try:
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        return None, f"{path}: {exc.strerror or exc}"
+    try:
+        st = os.lstat(path)
+    except OSError as exc:
+        return None, f"{path}: {exc.strerror or exc}"
+    if not stat.S_ISDIR(st.st_mode) or (hasattr(os, "getuid") and st.st_uid != uid) \
+            or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return None, f"{path} is not a folder owned by this user and closed to others"
+    why = _writable_dir(path)
+    return (path, "") if why is None else (None, f"{path}: {why}")
+
+
+def cache_status() -> CacheStatus:
+    """The kernel cache of this process (resolved once, on first use; see the module docstring)."""
+    global _STATUS
+    with _LOCK:
+        if _STATUS is not None:
+            return _STATUS
+        wanted = wanted_cache_dir()
+        why = _writable_dir(wanted)
+        if why is None:
+            _STATUS = CacheStatus(wanted, wanted, "")
+        else:
+            temp, why_temp = _private_temp_dir()
+            if temp is not None:
+                msg = (f"hsv-cosim: the kernel cache {wanted} cannot be written ({why}); using {temp}"
+                       " instead (set NUMBA_CACHE_DIR to a writable folder to choose)")
+            else:
+                msg = (f"hsv-cosim: no writable kernel cache ({wanted}: {why}; {why_temp}): the model"
+                       " kernels are compiled in every process unless an FMU ships them (set"
+                       " NUMBA_CACHE_DIR to a writable folder)")
+            _STATUS = CacheStatus(temp, wanted, msg)
+            try:  # one line, once per process (an FMU also logs it through FMI logging)
+                sys.stderr.write(msg + "\n")
+                sys.stderr.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+        return _STATUS
+
+
+def add_kernel_cache_dir(path) -> bool:
+    """Search the folder ``path`` (read-only, e.g. an FMU's ``resources/kernel_cache``) for
+    compiled kernels after the writable cache; False if it is not a folder."""
+    path = os.path.abspath(os.fspath(path))
+    if not os.path.isdir(path):
+        return False
+    with _LOCK:
+        if path not in _EXTRA_DIRS:
+            _EXTRA_DIRS.append(path)
+    return True
+
+
+def kernel_cache_dirs() -> list[str]:
+    """The read-only caches searched, in order: ``$HSV_COSIM_KERNEL_CACHE_PATH``, then
+    :func:`add_kernel_cache_dir`'s."""
+    env = [os.path.abspath(p) for p in os.environ.get(CACHE_PATH_ENV, "").split(os.pathsep) if p.strip()]
+    with _LOCK:
+        return env + [p for p in _EXTRA_DIRS if p not in env]
+
+
+#: tag -> the cache folder name of each kernel compiled in this process ("truth_model-<digest>")
+KERNEL_FOLDERS: dict[str, str] = {}
+
+
+@dataclass(frozen=True)
+class CompileStats:
+    """Kernel compilations (cache misses) in this process: how many top-level compilations
+    (a caller's compilation includes its callees') and the seconds they took."""
+
+    count: int
+    seconds: float
+
+
+_compile_count = 0
+_compile_seconds = 0.0
+_compile_depth = 0
+_compile_t0 = 0.0
+_compile_callbacks: list[Callable[[], None]] = []
+
+
+def compile_stats() -> CompileStats:
+    """The kernel compilations of this process so far (see :class:`CompileStats`)."""
+    return CompileStats(_compile_count, _compile_seconds)
+
+
+def on_compile(callback: Callable[[], None]) -> Callable[[], None]:
+    """Call ``callback()`` whenever a kernel compilation starts (a cache miss); returns a
+    function that unregisters it."""
+    _compile_callbacks.append(callback)
+
+    def remove() -> None:
+        if callback in _compile_callbacks:
+            _compile_callbacks.remove(callback)
+    return remove
+
+
+if numba is not None:
+    from numba.core import event as _event
+    from numba.core.caching import (FunctionCache, CompileResultCacheImpl, IndexDataCacheFile,
+                                    _CacheLocator)
+
+    class _CompileListener(_event.Listener):
+        """Counts the compilations of the kernels' dispatchers (numba's "numba:compile" event)."""
+
+        @staticmethod
+        def _ours(event) -> bool:
+            data = event.data or {}
+            disp = data.get("dispatcher")
+            return getattr(getattr(disp, "py_func", None), "_hsv_kernel_key", None) is not None
+
+        def on_start(self, event):
+            global _compile_depth, _compile_t0
+            if not self._ours(event):
+                return
+            if _compile_depth == 0:
+                _compile_t0 = time.perf_counter()
+                for cb in list(_compile_callbacks):
+                    try:
+                        cb()
+                    except Exception:  # noqa: BLE001 - a progress callback must not stop a compile
+                        pass
+            _compile_depth += 1
+
+        def on_end(self, event):
+            global _compile_depth, _compile_count, _compile_seconds
+            if not self._ours(event):
+                return
+            _compile_depth -= 1
+            if _compile_depth == 0:
+                _compile_count += 1
+                _compile_seconds += time.perf_counter() - _compile_t0
+
+    _event.register("numba:compile", _CompileListener())
+
+    class _KernelLocator(_CacheLocator):
+        """The cache folder of one kernel function: ``<cache>/<tag>-<digest>``, stamped with the
+        digest of the kernel's sources (not with the file's path or time)."""
+
+        def __init__(self, py_func, py_file):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._folder, self._stamp = py_func._hsv_kernel_key
+            root = cache_status().directory
+            self._root = root
+            self._cache_path = os.path.join(root if root is not None else tempfile.gettempdir(),
+                                            self._folder)
+
+        def ensure_cache_path(self):
+            if self._root is None:
+                raise OSError("no writable kernel cache")
+            super().ensure_cache_path()
+
+        def get_cache_path(self):
+            return self._cache_path
+
+        def get_source_stamp(self):
+            return self._stamp
+
+        def get_disambiguator(self):
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            self = cls(py_func, py_file)
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                pass  # saving fails quietly (cache_status said why); loading still works
+            return self
+
+    class _KernelCacheImpl(CompileResultCacheImpl):
+        _locator_classes = [_KernelLocator]
+
+    class _KernelCache(FunctionCache):
+        """numba's per-function cache, in the kernel's content-keyed folder, then in the
+        read-only folders (:func:`kernel_cache_dirs`); a hit there is copied into the writable
+        one.  A cache that cannot be written costs a compile, never an error."""
+
+        _impl_class = _KernelCacheImpl
+
+        def _load_overload(self, sig, target_context):
+            data = super()._load_overload(sig, target_context)
+            if data is not None or not self._enabled:
+                return data
+            key = self._index_key(sig, target_context.codegen())
+            folder, stamp = self._py_func._hsv_kernel_key
+            for root in kernel_cache_dirs():
+                shipped = IndexDataCacheFile(os.path.join(root, folder), self._impl.filename_base, stamp)
+                try:
+                    raw = shipped.load(key)
+                except Exception:  # noqa: BLE001 - an unreadable or foreign file is a miss
+                    raw = None
+                if raw is None:
+                    continue
+                if self._impl.locator._root is not None:
+                    try:
+                        self._cache_file.save(key, raw)
+                    except OSError:
+                        pass
+                return self._impl.rebuild(target_context, raw)
+            return None
+
+        def save_overload(self, sig, data):
+            try:
+                super().save_overload(sig, data)
+            except OSError:
+                pass  # no writable cache: cache_status() has warned once
 
 
 class KernelDomainError(ValueError):
@@ -69,10 +358,12 @@ def compile_kernel(functions: Iterable[Callable], bindings: dict[str, Callable],
     tag : str
         Appended to the compiled functions' qualified names, so that two kernels that bind
         the same function differently (the RK4 of the truth model and of the CDM) keep
-        separate cache entries.  A digest of the source files of every function of the
-        kernel is appended too: numba checks a cache entry only against the file of *its*
-        function, and a compiled caller inlines its callees, so without the digest an edit of
-        the truth model would leave the cached ``rk4_advance`` running the old model.
+        separate cache entries, and the name of the kernel's cache folder
+        (``<tag>-<digest>``, :data:`KERNEL_FOLDERS`).  A digest of the source files of every
+        function of the kernel is appended too: a compiled caller inlines its callees, so
+        without the digest an edit of the truth model would leave the cached ``rk4_advance``
+        running the old model.  The cache is keyed by that digest (content), not by the files'
+        paths (see the module docstring).
 
     Returns
     -------
@@ -84,7 +375,10 @@ def compile_kernel(functions: Iterable[Callable], bindings: dict[str, Callable],
     table: dict[str, Callable] = {}
     pending: list[tuple[str, Callable]] = [(f.__name__, f) for f in functions]
     pending += list(bindings.items())
-    tag = f"{tag}_{_sources_digest(func for _, func in pending)}"
+    digest = _sources_digest((func for _, func in pending), full=True)
+    folder = f"{tag}-{digest[:12]}"
+    KERNEL_FOLDERS[tag] = folder
+    tag = f"{tag}_{digest[:12]}"
     namespaces: dict[int, dict] = {}
     for name, func in pending:
         mod_globals = func.__globals__
@@ -95,7 +389,9 @@ def compile_kernel(functions: Iterable[Callable], bindings: dict[str, Callable],
         rebound = types.FunctionType(func.__code__, ns, func.__name__, func.__defaults__,
                                      func.__closure__)
         rebound.__qualname__ = f"{func.__qualname__}__{tag}"
-        compiled = numba.njit(cache=True)(rebound)
+        rebound._hsv_kernel_key = (folder, digest)
+        compiled = numba.njit(rebound)
+        compiled._cache = _KernelCache(rebound)  # what njit(cache=True) does, with our cache
         table[name] = compiled
         table.setdefault(func.__name__, compiled)  # its own name, for its callers
     for ns in namespaces.values():  # every namespace sees every compiled function
@@ -103,12 +399,15 @@ def compile_kernel(functions: Iterable[Callable], bindings: dict[str, Callable],
     return table
 
 
-def _sources_digest(functions: Iterable[Callable]) -> str:
-    """Short SHA-256 of the source files that define ``functions`` (the kernel's cache key)."""
+def _sources_digest(functions: Iterable[Callable], full: bool = False) -> str:
+    """SHA-256 of the source files that define ``functions`` (the kernel's cache key), short
+    (12 hex digits) unless ``full``: of each file's module name and content, not its path, so
+    that a copy of the library elsewhere (an unzipped FMU) has the same key."""
     functions = list(functions)
     digest = hashlib.sha256()
-    for path in sorted({f.__code__.co_filename for f in functions}):
-        digest.update(path.encode())
+    modules = {f.__code__.co_filename: str(f.__globals__.get("__name__", "")) for f in functions}
+    for path in sorted(modules, key=lambda p: (modules[p], os.path.basename(p))):
+        digest.update(modules[path].encode() + b"\0" + os.path.basename(path).encode() + b"\0")
         try:
             with open(path, "rb") as fh:
                 digest.update(fh.read())
@@ -116,9 +415,40 @@ def _sources_digest(functions: Iterable[Callable]) -> str:
             for f in functions:
                 if f.__code__.co_filename == path:
                     digest.update(f.__code__.co_code)
-    return digest.hexdigest()[:12]
+    return digest.hexdigest() if full else digest.hexdigest()[:12]
 
 
 def error_hook_kernel(code: int, value: float, lower: float, upper: float) -> None:  # pragma: no cover
     """Compiled stand-in of a raising error hook (only ever compiled): a constant message."""
     raise KernelDomainError("hsv_components kernel: domain error (re-run in Python for the details)")
+
+
+def warm_kernels() -> dict[str, str]:
+    """Compile (or load from the cache) every kernel of the truth model and the CDM with the
+    argument types the models use: trims at the default condition (thesis Table 4.2), then one
+    call of each derivative and integrator.  Returns tag -> cache folder (:data:`KERNEL_FOLDERS`);
+    empty without numba.  ``fmus/build.py`` calls it to ship the cache inside the FMUs."""
+    if numba is None:
+        return {}
+    import numpy as np
+
+    from . import cdm
+    from .cdm_fit import fitted_cdm_model
+    from .trim import trim
+    from .truth_model import TruthModel
+    from .units import FT
+    mach, altitude_m = 8.89, 104_007.0 * FT
+    model = TruthModel()
+    tr = trim(model, mach=mach, altitude_m=altitude_m, gamma_rad=0.0)
+    model.loads(tr.state, tr.input)
+    model.derivatives(0.0, tr.state, tr.input)
+    model.advance(tr.state, tr.input, 0.01)
+    model.advance_adaptive(tr.state, tr.input, 0.01)
+    design = fitted_cdm_model()
+    speed_of_sound_m_s = design.atmosphere_state(altitude_m)[3]
+    ct = cdm.trim_cdm(design, mach * speed_of_sound_m_s, altitude_m, 0.0)
+    x, u = np.asarray(ct.x, dtype=float), np.asarray(ct.u, dtype=float)
+    cdm.cdm_derivatives(0.0, x, u, design)
+    cdm.cdm_advance(design, x, u, 0.01)
+    cdm.cdm_advance_adaptive(design, x, u, 0.01)
+    return dict(KERNEL_FOLDERS)

@@ -213,7 +213,7 @@ def run_scenario(path_or_name: str | Path, out_dir: str | Path | None = None, *,
     path = scenario_file(path_or_name, out, **overrides)
     load_scenario(path)  # the file's own mistakes first, before any set-up is announced
     with setup_step("checking the scenario and preparing the FMUs (built on a first run or after"
-                    " an edit)", enabled=progress):
+                    " an edit)", enabled=progress, kernels=True):
         validate_scenario(path, fmus)
     res = _run(path, out, fmu_dir=fmus, progress=progress)
     return _loaded(res)

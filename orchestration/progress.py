@@ -96,10 +96,22 @@ class ProgressBar:
         self.stream.flush()
 
 
+#: what the progress output says when a set-up step compiles the model kernels
+COMPILING_NOTE = "compiling the model kernels (first run, cached afterwards)"
+
+
 @contextlib.contextmanager
-def setup_step(what: str, enabled: bool = True, stream: TextIO | None = None) -> Iterator[None]:
+def setup_step(what: str, enabled: bool = True, stream: TextIO | None = None,
+               kernels: bool = False) -> Iterator[None]:
     """Announce a set-up step before a run ("building the FMUs…") and its duration after it,
-    so that set-up time is never mistaken for the run's own (the bar counts the loop only)."""
+    so that set-up time is never mistaken for the run's own (the bar counts the loop only).
+
+    ``kernels``: the step may compile the model kernels (:mod:`hsv_components.jit`); when it
+    does (a cache miss, and only then) the line says so as the compilation starts and ends with
+    the seconds spent compiling::
+
+        loading and initializing the FMUs… compiling the model kernels (first run, cached afterwards)… 0.9 s compiling, 1.3 s in all
+    """
     stream = stream if stream is not None else sys.stderr
     if not enabled:
         yield
@@ -107,8 +119,28 @@ def setup_step(what: str, enabled: bool = True, stream: TextIO | None = None) ->
     stream.write(f"{what}…")
     stream.flush()
     t0 = time.perf_counter()
+    jit = before = remove = None
+    if kernels:
+        from hsv_components import jit
+        if jit.JIT_ENABLED:
+            before = jit.compile_stats()
+            announced = []
+
+            def announce() -> None:
+                if not announced:
+                    announced.append(True)
+                    stream.write(f" {COMPILING_NOTE}…")
+                    stream.flush()
+            remove = jit.on_compile(announce)
     try:
         yield
     finally:
-        stream.write(f" {time.perf_counter() - t0:.1f} s\n")
+        if remove is not None:
+            remove()
+        total_s = time.perf_counter() - t0
+        after = jit.compile_stats() if before is not None else None
+        if after is not None and after.count > before.count:
+            stream.write(f" {after.seconds - before.seconds:.1f} s compiling, {total_s:.1f} s in all\n")
+        else:
+            stream.write(f" {total_s:.1f} s\n")
         stream.flush()

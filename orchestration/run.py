@@ -132,7 +132,18 @@ def check_scenario_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) 
     (:func:`~orchestration.scenario.check_against_fmus`); returns each component's FMU file."""
     fmus = component_fmus(sc, source, fmu_dir)
     check_against_fmus(sc, {n: variable_table(md) for n, (_, md) in fmus.items()}, source)
+    _use_shared_kernels(p for p, _ in fmus.values())
     return {n: p for n, (p, _) in fmus.items()}
+
+
+def _use_shared_kernels(fmu_paths) -> None:
+    """The kernels compiled at the FMUs' build (``<FMU folder>/.kernel_cache``) as a read-only
+    kernel cache of this process, for the scenario checks (trims) before the FMUs load."""
+    from fmus.build import shared_kernel_cache
+    from hsv_components import jit
+    if jit.JIT_ENABLED:
+        for folder in {shared_kernel_cache(Path(p).parent) for p in fmu_paths}:
+            jit.add_kernel_cache_dir(folder)
 
 
 def validate_scenario(path: str | Path, fmu_dir: Path | None = None, schema_only: bool = False):
@@ -441,8 +452,7 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
     with _InterruptWatch() as watch:
         try:
             try:
-                with setup_step("loading and initializing the FMUs (a first run compiles the model"
-                                " kernels: about 10 s)", enabled=progress):
+                with setup_step("loading and initializing the FMUs", enabled=progress, kernels=True):
                     master = _instantiate(sc, paths)
                     phase = "initializing the FMUs"
                     initialize(master, sc)

@@ -87,6 +87,12 @@ _DISPERSION_DESCRIPTIONS = {
     "pitch_inertia_multiplier": "dispersion multiplier of the pitch inertia, on top of mass_multiplier",
 }
 
+def _compile_stats():
+    """:func:`hsv_components.jit.compile_stats`, or None without numba."""
+    from hsv_components import jit
+    return jit.compile_stats() if jit.JIT_ENABLED else None
+
+
 #: the Real outputs, in value-reference order, held in HsvSlave's REAL_BLOCK list: the first
 #: _N_STEP_OUTPUTS are what every step writes (the state, mach, gamma, then evaluate()'s other
 #: loads), the trim is written at initialization only
@@ -325,6 +331,7 @@ class PlantSlave(HsvSlave):
                              f" ({'fmi2SetupExperiment' if self._setup_rtol is not None else 'integrator_rtol'})"
                              " is outside the allowed range [1e-14, 0.01]")
         self._h_next = 0.0
+        compiled_before = _compile_stats()
         h_max = self.internal_step_max_s
         if not (0.0 < h_max <= INTERNAL_STEP_MAX_LIMIT_S):
             raise ValueError(f"{self.instance_name}: internal_step_max_s={h_max!r} outside the"
@@ -359,6 +366,32 @@ class PlantSlave(HsvSlave):
         self.trim_elevator_rad, self.trim_fuel_air_ratio = u
         self._write_outputs(x0, loads)
         self._set_stop(0, "")
+        self._prepare_integrator(x0, u)
+        self._log_compilation(compiled_before)
+
+    def _prepare_integrator(self, x0: np.ndarray, u: tuple[float, float]) -> None:
+        """Compile (or load) only the integrator that ``integrator`` selects, now rather than
+        in the first doStep: one step of 1 ms from the initial state, result discarded."""
+        try:
+            if self.integrator == INTEGRATOR_DOPRI54:
+                self.advance_adaptive(x0, u, 1e-3, self.rtol, 0.0)
+            else:
+                self.advance(x0, u, 1e-3)
+        except OutOfDomainError:
+            pass  # the first doStep reports it
+
+    def _log_compilation(self, before) -> None:
+        """Log (FMI logging, category logAll) when this initialization compiled model kernels."""
+        if before is None:
+            return
+        from hsv_components import jit
+        now = jit.compile_stats()
+        if now.count > before.count:
+            where = jit.cache_status().directory
+            self.log_info(f"compiled the model kernels in {now.seconds - before.seconds:.1f} s (not"
+                          " in the kernel cache: first use of these sources with this CPU and"
+                          " Python); " + (f"cached in {where} for later loads" if where else
+                                          "no writable kernel cache, so not kept"))
 
     def step(self, current_time: float, step_size: float) -> bool:
         u = (self.elevator_rad, self.fuel_air_ratio)

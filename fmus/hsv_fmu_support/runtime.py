@@ -14,7 +14,13 @@ imports ``hsv_components``):
    get their own copy.  ``HSV_COSIM_FMU_LIBRARY_CACHE=0`` turns this off (the FMU then imports
    its ``resources/`` copy); ``HSV_COSIM_FMU_LIBRARY_DIR`` moves the folder.  Any failure
    (read-only home) falls back to ``resources/``.
-2. **Shared-package check** (:func:`shared_package_mismatches`): all PythonFMU FMUs in a process
+2. **The compiled kernels shipped in the FMU** (:func:`use_shipped_kernel_cache`):
+   ``fmus/build.py`` compiles the model kernels at build time and puts numba's cache files in
+   ``resources/kernel_cache``; each slave adds that folder to the read-only kernel caches of
+   :mod:`hsv_components.jit` (keyed by the sources' content, so the unzip folder does not
+   matter), so a first load on a machine with the build's CPU and Python does not compile, even
+   with an unwritable home.
+3. **Shared-package check** (:func:`shared_package_mismatches`): all PythonFMU FMUs in a process
    share one ``sys.modules``, so the first FMU's ``hsv_components`` and ``hsv_fmu_support`` are
    used by all.  Each slave compares the loaded packages with its own build manifest and logs
    a warning naming both when they differ (FMUs from different builds in one process).
@@ -122,3 +128,21 @@ def shared_package_mismatches(resources: Path) -> list[str]:
                        f" {Path(resources) / name}: FMUs from different builds share one interpreter"
                        " and the first copy wins; rebuild all FMUs together (fmus/build.py)")
     return out
+
+
+#: the folder of compiled kernels inside resources/ (fmus/build.py)
+KERNEL_CACHE_NAME = "kernel_cache"
+
+
+def use_shipped_kernel_cache(resources: Path) -> list[str]:
+    """Add ``resources/kernel_cache`` (if the FMU has one) to the read-only kernel caches of
+    :mod:`hsv_components.jit`; returns the warnings to log (the writable cache's fallback)."""
+    folder = Path(resources) / KERNEL_CACHE_NAME
+    if not folder.is_dir():
+        return []
+    from hsv_components import jit
+    if not jit.JIT_ENABLED:
+        return []
+    jit.add_kernel_cache_dir(folder)
+    message = jit.cache_status().message
+    return [message] if message else []

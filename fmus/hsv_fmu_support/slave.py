@@ -54,7 +54,7 @@ from pythonfmu import (Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi
                        Integer, Real, String)
 from pythonfmu.enums import Fmi2Status
 
-from .runtime import shared_package_mismatches
+from .runtime import shared_package_mismatches, use_shipped_kernel_cache
 from .state import from_jsonable, state_from_bytes, state_to_bytes, to_jsonable
 from .table import VarSpec, check_table
 
@@ -224,6 +224,8 @@ class HsvSlave(Fmi2Slave):
         self._outputs_stale = False
         if self.resources:
             for msg in shared_package_mismatches(self.resources):
+                self.log_warning(msg)
+            for msg in use_shipped_kernel_cache(self.resources):
                 self.log_warning(msg)
 
     # ---------------------------------------------------------------- hooks for subclasses
