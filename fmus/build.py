@@ -14,6 +14,16 @@ dependencies, InitialUnknowns), PythonFMU's prebuilt FMI library is replaced by 
 (``fmus/native/hsv_fmi2.c``, compiled by :mod:`native_build`: PythonFMU's corrupts the Python
 heap), and the FMU is checked with ``fmpy.validation.validate_fmu`` (a problem is an error).
 
+Compiled kernels: the FMUs that run the model kernels (all but the actuator and the sensor)
+ship them compiled.  Before the first of them is built, :func:`compiled_kernel_folders`
+compiles (or loads from the kernel cache) every kernel of the truth model and the CDM
+(:func:`hsv_components.jit.warm_kernels`, about 7 s cold, once per process); numba's cache
+files go into the FMU's ``resources/kernel_cache/<tag>-<digest>/`` and into
+``<dest>/.kernel_cache/`` (the master's read-only kernel cache for the scenario checks).  The
+cache is keyed by the sources' content, so the FMU's unzipped copy of ``hsv_components`` finds
+it wherever it is unzipped; numba uses it on a machine with the build's CPU model, Python
+version and numba version, and compiles otherwise (the FMU logs it).
+
 Cache: the SHA-256 of every source that goes into an FMU (the slave script, hsv_fmu_support,
 hsv_components' ``*.py`` and ``data/*.json``, this file, the requirements and the PythonFMU
 version) is stored next to the FMU as ``<Name>.fmu.build.json``; an FMU whose stored hash

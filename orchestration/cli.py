@@ -25,6 +25,7 @@ the allowed range.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 
@@ -640,6 +641,44 @@ _OUTPUT_FOLDER_COMMANDS = frozenset({"run", "reference", "campaign", "report", "
                                      "envelope", "compare-laws", "build-fmus", "plot", "campaign-plot"})
 
 
+#: commands that run the model kernels in this process and say so when they compile them
+#: (``run`` says it in its progress output, orchestration.progress.setup_step)
+_KERNEL_COMMANDS = frozenset({"trim", "linearize", "calibrate", "cdm-fit", "cdm-validate", "envelope",
+                              "compare-laws", "model-mismatch", "report", "reference-thesis",
+                              "reference", "validate"})
+
+
+@contextlib.contextmanager
+def _kernel_notice(command: str):
+    """On stderr, when (and only when) the command compiles the model kernels: a line as the
+    compilation starts and one with its time at the end.  Only on a terminal: a log or a pipe
+    gets the command's own lines only (``run`` says it in its progress output everywhere)."""
+    if command not in _KERNEL_COMMANDS or not getattr(sys.stderr, "isatty", lambda: False)():
+        yield
+        return
+    from hsv_components import jit
+    if not jit.JIT_ENABLED:
+        yield
+        return
+    before = jit.compile_stats()
+    started: list[bool] = []
+
+    def announce() -> None:
+        if not started:
+            started.append(True)
+            print(f"hsv-cosim {command}: compiling the model kernels (first use, cached afterwards)…",
+                  file=sys.stderr, flush=True)
+    remove = jit.on_compile(announce)
+    try:
+        yield
+    finally:
+        remove()
+        after = jit.compile_stats()
+        if after.count > before.count:
+            print(f"hsv-cosim {command}: compiled the model kernels in {after.seconds - before.seconds:.1f} s",
+                  file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command.  Exit status: 0 done; 2 a mistake of the user (the scenario, a model
     condition, an output folder that cannot be written, a folder that is not a run folder), one
@@ -662,7 +701,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command in _OUTPUT_FOLDER_COMMANDS and getattr(args, "output", None):
             from orchestration.results import check_output_dir
             check_output_dir(args.output)  # a file there, or a folder that cannot be made: exit 2 now
-        return int(args.func(args) or 0)
+        with _kernel_notice(args.command):
+            return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"hsv-cosim {args.command}: interrupted by the user (Ctrl-C)", file=sys.stderr)
         return 130

@@ -10,8 +10,9 @@
 * :mod:`~hsv_fmu_support.model_description` -- the post-build patch of ``modelDescription.xml``
   (used by ``fmus/build.py``, not at run time);
 * :mod:`~hsv_fmu_support.runtime` -- the FMU's run-time environment: a stable, content-addressed
-  home for ``hsv_components`` (so numba's kernel cache survives fresh unzip folders) and the
-  check that the packages shared by all FMUs of a process come from the same build.
+  home for ``hsv_components``, the model kernels compiled at the build and shipped in
+  ``resources/kernel_cache`` (used as a read-only kernel cache), and the check that the
+  packages shared by all FMUs of a process come from the same build.
 
 The package name is unique on purpose: all PythonFMU FMUs loaded into one process share one
 interpreter and one ``sys.modules``, so the first FMU's copy of a package is the one every

@@ -3,13 +3,13 @@
 Two things happen when an FMU's copy of :mod:`hsv_fmu_support` is imported (before anything
 imports ``hsv_components``):
 
-1. **A stable home for the library** (:func:`use_stable_library_copy`).  numba keeps the
-   compiled kernels of ``hsv_components`` on disk keyed by the *path and mtime* of the source
-   files.  An importer such as ``fmpy.simulate_fmu`` unzips the FMU to a fresh temporary folder
-   every time, which would recompile the kernels (about 7 s) at every load.  So the FMU copies
-   its ``resources/hsv_components`` once to
+1. **A stable home for the library** (:func:`use_stable_library_copy`).  An importer such as
+   ``fmpy.simulate_fmu`` unzips the FMU to a fresh temporary folder every time, so Python
+   would byte-compile ``hsv_components`` again at every load.  (The compiled model kernels do
+   not depend on this any more: their cache is keyed by the sources' content, see 2.)  So the
+   FMU copies its ``resources/hsv_components`` once to
    ``~/.cache/hsv-cosim/fmu-library/<content hash>/hsv_components`` and imports it from there;
-   the next load (any unzip folder, any process) finds numba's cache.  The folder name is the
+   the next load (any unzip folder, any process) finds its byte code.  The folder name is the
    SHA-256 of the library files (from the build manifest), so FMUs built from other sources
    get their own copy.  ``HSV_COSIM_FMU_LIBRARY_CACHE=0`` turns this off (the FMU then imports
    its ``resources/`` copy); ``HSV_COSIM_FMU_LIBRARY_DIR`` moves the folder.  Any failure
