@@ -650,14 +650,19 @@ _KERNEL_COMMANDS = frozenset({"trim", "linearize", "calibrate", "cdm-fit", "cdm-
 
 @contextlib.contextmanager
 def _kernel_notice(command: str):
-    """On stderr, when (and only when) the command compiles the model kernels: a line as the
-    compilation starts and one with its time at the end.  Only on a terminal: a log or a pipe
-    gets the command's own lines only (``run`` says it in its progress output everywhere)."""
-    if command not in _KERNEL_COMMANDS or not getattr(sys.stderr, "isatty", lambda: False)():
+    """The kernels compiled at the FMU build (``<default FMU folder>/.kernel_cache``) as a
+    read-only kernel cache, then on stderr, when (and only when) the command compiles the model
+    kernels, a line as the compilation starts and one with its time at the end.  Only on a
+    terminal: a log or a pipe gets the command's own lines only (``run`` says it in its
+    progress output everywhere)."""
+    if command not in _KERNEL_COMMANDS:
         yield
         return
     from hsv_components import jit
-    if not jit.JIT_ENABLED:
+    if jit.JIT_ENABLED:
+        from fmus.build import default_fmu_dir, shared_kernel_cache
+        jit.add_kernel_cache_dir(shared_kernel_cache(default_fmu_dir()))
+    if not jit.JIT_ENABLED or not getattr(sys.stderr, "isatty", lambda: False)():
         yield
         return
     before = jit.compile_stats()
