@@ -17,7 +17,7 @@ compiler needed) compiles the *same* functions to machine code.  Nothing is writ
 :func:`compile_kernel` rebinds the globals of a set of functions so that they call each
 other's compiled versions, then compiles them with ``numba.njit`` on first call.
 
-**Kernel cache** (compiling the truth model's kernels takes about 5 s, both models' about 8 s;
+**Kernel cache** (compiling the truth model's kernels takes about 5 s, all of them about 7 s;
 loading them from the cache about 0.2 s).  numba's own cache is keyed by the *path* of each
 source file, so a copy of the library in a fresh folder (an FMU unzipped by an importer)
 misses it.  The kernels here use a cache of their own (:class:`_KernelCache`, built on numba's
@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
 import stat
 import sys
 import tempfile
@@ -423,11 +422,20 @@ def error_hook_kernel(code: int, value: float, lower: float, upper: float) -> No
     raise KernelDomainError("hsv_components kernel: domain error (re-run in Python for the details)")
 
 
-def warm_kernels() -> dict[str, str]:
-    """Compile (or load from the cache) every kernel of the truth model and the CDM with the
-    argument types the models use: trims at the default condition (thesis Table 4.2), then one
-    call of each derivative and integrator.  Returns tag -> cache folder (:data:`KERNEL_FOLDERS`);
-    empty without numba.  ``fmus/build.py`` calls it to ship the cache inside the FMUs."""
+#: the kernels :func:`warm_kernels` knows
+KERNEL_TAGS = ("truth_model", "cdm")
+
+
+def warm_kernels(tags: Iterable[str] = KERNEL_TAGS) -> dict[str, str]:
+    """Compile (or load from the cache) every kernel of the truth model and/or the CDM
+    (``tags``, of :data:`KERNEL_TAGS`) with the argument types the models use: trims at the
+    default condition (thesis Table 4.2), then one call of each derivative and integrator.
+    Returns tag -> cache folder (:data:`KERNEL_FOLDERS`); empty without numba.
+    ``fmus/build.py`` calls it to ship the cache inside the FMUs."""
+    tags = tuple(tags)
+    bad = [t for t in tags if t not in KERNEL_TAGS]
+    if bad:
+        raise ValueError(f"warm_kernels: unknown kernel(s) {bad}; allowed: {list(KERNEL_TAGS)}")
     if numba is None:
         return {}
     import numpy as np
@@ -438,17 +446,19 @@ def warm_kernels() -> dict[str, str]:
     from .truth_model import TruthModel
     from .units import FT
     mach, altitude_m = 8.89, 104_007.0 * FT
-    model = TruthModel()
-    tr = trim(model, mach=mach, altitude_m=altitude_m, gamma_rad=0.0)
-    model.loads(tr.state, tr.input)
-    model.derivatives(0.0, tr.state, tr.input)
-    model.advance(tr.state, tr.input, 0.01)
-    model.advance_adaptive(tr.state, tr.input, 0.01)
-    design = fitted_cdm_model()
-    speed_of_sound_m_s = design.atmosphere_state(altitude_m)[3]
-    ct = cdm.trim_cdm(design, mach * speed_of_sound_m_s, altitude_m, 0.0)
-    x, u = np.asarray(ct.x, dtype=float), np.asarray(ct.u, dtype=float)
-    cdm.cdm_derivatives(0.0, x, u, design)
-    cdm.cdm_advance(design, x, u, 0.01)
-    cdm.cdm_advance_adaptive(design, x, u, 0.01)
-    return dict(KERNEL_FOLDERS)
+    if "truth_model" in tags:
+        model = TruthModel()
+        tr = trim(model, mach=mach, altitude_m=altitude_m, gamma_rad=0.0)
+        model.loads(tr.state, tr.input)
+        model.derivatives(0.0, tr.state, tr.input)
+        model.advance(tr.state, tr.input, 0.01)
+        model.advance_adaptive(tr.state, tr.input, 0.01)
+    if "cdm" in tags:
+        design = fitted_cdm_model()
+        speed_of_sound_m_s = design.atmosphere_state(altitude_m)[3]
+        ct = cdm.trim_cdm(design, mach * speed_of_sound_m_s, altitude_m, 0.0)
+        x, u = np.asarray(ct.x, dtype=float), np.asarray(ct.u, dtype=float)
+        cdm.cdm_derivatives(0.0, x, u, design)
+        cdm.cdm_advance(design, x, u, 0.01)
+        cdm.cdm_advance_adaptive(design, x, u, 0.01)
+    return {t: KERNEL_FOLDERS[t] for t in tags if t in KERNEL_FOLDERS}

@@ -161,3 +161,8 @@ def test_the_digest_does_not_depend_on_where_the_library_is(tmp_path):
     assert jit._sources_digest([a.f], full=True) == jit._sources_digest([b.f], full=True)
     (tmp_path / "b" / "kmod.py").write_text("def f(x):\n    return 3.0 * x\n")
     assert jit._sources_digest([a.f], full=True) != jit._sources_digest([b.f], full=True)
+
+
+def test_warm_kernels_names_an_unknown_kernel():
+    with pytest.raises(ValueError, match=r"unknown kernel\(s\) \['cmd'\]; allowed: \['truth_model', 'cdm'\]"):
+        jit.warm_kernels(("truth_model", "cmd"))
