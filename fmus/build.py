@@ -17,9 +17,8 @@ heap), and the FMU is checked with ``fmpy.validation.validate_fmu`` (a problem i
 Compiled kernels: the FMUs that run the model kernels (all but the actuator and the sensor)
 ship them compiled.  Before the first of them is built, :func:`compiled_kernel_folders`
 compiles (or loads from the kernel cache) every kernel of the truth model and the CDM
-(:func:`hsv_components.jit.warm_kernels`, once per process: about 7 s on an empty cache, about
-5.5 s of waiting with the CDM's compiled by a helper process on a second core); numba's cache
-files go into the FMU's ``resources/kernel_cache/<tag>-<digest>/`` and into
+(:func:`hsv_components.jit.warm_kernels`, about 7 s on an empty cache, once per process);
+numba's cache files go into the FMU's ``resources/kernel_cache/<tag>-<digest>/`` and into
 ``<dest>/.kernel_cache/`` (the master's read-only kernel cache for the scenario checks).  The
 cache is keyed by the sources' content, so the FMU's unzipped copy of ``hsv_components`` finds
 it wherever it is unzipped; numba uses it on a machine with the build's CPU model, Python
@@ -47,7 +46,6 @@ import json
 import os
 import re
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -179,39 +177,13 @@ def compiled_kernel_folders() -> dict[str, Path]:
     global _warmed
     if _warmed is None:
         from hsv_components import jit
+        # one process: a helper compiling the CDM's kernels on the second core was measured
+        # slower on a loaded 2-core machine (8.1 s of waiting against 7.4 s)
+        folders = jit.warm_kernels()
         root = jit.cache_status().directory
-        helper = _warm_in_parallel(("cdm",), root) if root is not None else None
-        jit.warm_kernels(("truth_model",))
-        if helper is not None:
-            try:
-                helper.wait(timeout=900)
-            except subprocess.TimeoutExpired:
-                helper.kill()
-                helper.wait()
-        folders = jit.warm_kernels()  # the CDM's from the cache now (compiled here if the helper failed)
         _warmed = {} if root is None else {
             name: Path(root) / name for name in folders.values() if (Path(root) / name).is_dir()}
     return _warmed
-
-
-def _warm_in_parallel(tags: tuple[str, ...], cache_dir: str):
-    """Compile the kernels ``tags`` in a helper process into ``cache_dir`` while this one
-    compiles the others (about 2 s of the 7 s for the CDM's, on a machine with a second core);
-    None on a single core or if the helper cannot start (this process then compiles them)."""
-    if (os.cpu_count() or 1) < 2:
-        return None
-    from hsv_components import jit
-    env = dict(os.environ)
-    home = str(LIBRARY_DIR.parent)  # these very sources, not another copy on the path
-    env["PYTHONPATH"] = home + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    env["NUMBA_CACHE_DIR"] = cache_dir
-    env[jit.CACHE_PATH_ENV] = os.pathsep.join(jit.kernel_cache_dirs())
-    code = f"from hsv_components import jit; jit.warm_kernels({tags!r})"
-    try:
-        return subprocess.Popen([sys.executable, "-c", code], cwd=home, env=env,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    except OSError:
-        return None
 
 
 def _copy_kernel_folders(folders: dict[str, Path], dest: Path) -> None:
