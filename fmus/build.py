@@ -55,7 +55,7 @@ from pathlib import Path
 
 import hsv_components
 
-from .hsv_fmu_support.runtime import MANIFEST_NAME, package_files, package_hash
+from .hsv_fmu_support.runtime import KERNEL_CACHE_NAME, MANIFEST_NAME, package_files, package_hash
 from .native_build import SOURCE as NATIVE_SOURCE
 from .native_build import build_library, install_library
 
@@ -159,8 +159,7 @@ def source_hash(spec: FmuSpec) -> str:
     return h.hexdigest()
 
 
-#: the folder of the compiled kernels inside an FMU's resources/ and next to the FMUs
-KERNEL_CACHE_NAME = "kernel_cache"
+#: the folder of the compiled kernels next to the FMUs (inside them: resources/KERNEL_CACHE_NAME)
 _SHARED_KERNEL_CACHE = ".kernel_cache"
 _warmed: dict[str, Path] | None = None
 

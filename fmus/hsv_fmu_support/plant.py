@@ -87,6 +87,7 @@ _DISPERSION_DESCRIPTIONS = {
     "pitch_inertia_multiplier": "dispersion multiplier of the pitch inertia, on top of mass_multiplier",
 }
 
+
 def _compile_stats():
     """:func:`hsv_components.jit.compile_stats`, or None without numba."""
     from hsv_components import jit
