@@ -345,12 +345,27 @@ def main(argv: list[str] | None = None) -> int:
                     help="destination folder (default: the per-user FMU cache, %(default)s)")
     ap.add_argument("--force", action="store_true", help="rebuild even if the cache is current")
     args = ap.parse_args(argv)
+    from hsv_components import jit
     t0 = time.perf_counter()
-    for spec in FMUS:
-        r = build_fmu(spec, args.output, args.force)
-        print(f"{spec.model_identifier:20s} {'built ' if r.rebuilt else 'cached'} {r.seconds:6.2f} s"
-              f"  {r.path}")
-    print(f"total {time.perf_counter() - t0:.2f} s")
+    before = jit.compile_stats()
+    said: list[bool] = []
+
+    def announce() -> None:  # a cache miss only: the line says when compiling happens
+        if not said:
+            said.append(True)
+            print("compiling the model kernels ahead of time (shipped in the FMUs)…", flush=True)
+    remove = jit.on_compile(announce)
+    try:
+        for spec in FMUS:
+            r = build_fmu(spec, args.output, args.force)
+            print(f"{spec.model_identifier:20s} {'built ' if r.rebuilt else 'cached'} {r.seconds:6.2f} s"
+                  f"  {r.path}")
+    finally:
+        remove()
+    after = jit.compile_stats()
+    compiled = (f", of which {after.seconds - before.seconds:.2f} s compiling the model kernels"
+                if after.count > before.count else "")
+    print(f"total {time.perf_counter() - t0:.2f} s{compiled}")
     return 0
 
 
