@@ -139,7 +139,8 @@ def _fresh_user_run(tmp_path, name: str, fmu_dir) -> tuple[int, str]:
     from pathlib import Path
     root = Path(__file__).resolve().parents[2]
     env = {k: v for k, v in os.environ.items()
-           if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "HSV_COSIM_KERNEL_CACHE_PATH", "PYTHONPATH")}
+           if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "HSV_COSIM_KERNEL_CACHE_PATH", "PYTHONPATH",
+                        "HSV_COSIM_FMU_DIR")}
     for d in ("home", "tmp"):
         (tmp_path / f"{d}_{name}").mkdir()
     env.update(HOME=str(tmp_path / f"home_{name}"), TMPDIR=str(tmp_path / f"tmp_{name}"),
@@ -182,7 +183,8 @@ def test_trim_on_a_terminal_says_when_it_compiles_and_only_then(tmp_path):
     from pathlib import Path
     root = Path(__file__).resolve().parents[2]
     env = {k: v for k, v in os.environ.items()
-           if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "HSV_COSIM_KERNEL_CACHE_PATH", "PYTHONPATH")}
+           if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "HSV_COSIM_KERNEL_CACHE_PATH", "PYTHONPATH",
+                        "HSV_COSIM_FMU_DIR")}  # no built FMUs: their .kernel_cache would serve
     env.update(HOME=str(tmp_path), TMPDIR=str(tmp_path), PYTHONPATH=str(root))
     texts = []
     for _ in range(2):
