@@ -14,6 +14,16 @@ dependencies, InitialUnknowns), PythonFMU's prebuilt FMI library is replaced by 
 (``fmus/native/hsv_fmi2.c``, compiled by :mod:`native_build`: PythonFMU's corrupts the Python
 heap), and the FMU is checked with ``fmpy.validation.validate_fmu`` (a problem is an error).
 
+Compiled kernels: the FMUs that run the model kernels (all but the actuator and the sensor)
+ship them compiled.  Before the first of them is built, :func:`compiled_kernel_folders`
+compiles (or loads from the kernel cache) every kernel of the truth model and the CDM
+(:func:`hsv_components.jit.warm_kernels`, about 7 s on an empty cache, once per process);
+numba's cache files go into the FMU's ``resources/kernel_cache/<tag>-<digest>/`` and into
+``<dest>/.kernel_cache/`` (the master's read-only kernel cache for the scenario checks).  The
+cache is keyed by the sources' content, so the FMU's unzipped copy of ``hsv_components`` finds
+it wherever it is unzipped; numba uses it on a machine with the build's CPU model, Python
+version and numba version, and compiles otherwise (the FMU logs it).
+
 Cache: the SHA-256 of every source that goes into an FMU (the slave script, hsv_fmu_support,
 hsv_components' ``*.py`` and ``data/*.json``, this file, the requirements and the PythonFMU
 version) is stored next to the FMU as ``<Name>.fmu.build.json``; an FMU whose stored hash
@@ -45,7 +55,7 @@ from pathlib import Path
 
 import hsv_components
 
-from .hsv_fmu_support.runtime import MANIFEST_NAME, package_files, package_hash
+from .hsv_fmu_support.runtime import KERNEL_CACHE_NAME, MANIFEST_NAME, package_files, package_hash
 from .native_build import SOURCE as NATIVE_SOURCE
 from .native_build import build_library, install_library
 
@@ -73,20 +83,22 @@ _CACHE_SUFFIX = ".build.json"
 
 @dataclass(frozen=True)
 class FmuSpec:
-    """One FMU: its model identifier (= the slave class name) and its script in ``fmus/``."""
+    """One FMU: its model identifier (= the slave class name) and its script in ``fmus/``;
+    ``kernels``: it runs the compiled model kernels, and ships their cache."""
 
     model_identifier: str
     script: str
+    kernels: bool = True
 
 
 #: every FMU of the project, in build order
 FMUS: tuple[FmuSpec, ...] = (
     FmuSpec("HsvTruthModelPlant", "hsv_plant_fmu.py"),
     FmuSpec("HsvCdmPlant", "hsv_cdm_plant_fmu.py"),
-    FmuSpec("HsvActuator", "hsv_actuator_fmu.py"),
+    FmuSpec("HsvActuator", "hsv_actuator_fmu.py", kernels=False),
     FmuSpec("HsvImcController", "hsv_imc_controller_fmu.py"),
     FmuSpec("HsvLqrController", "hsv_lqr_controller_fmu.py"),
-    FmuSpec("HsvSensor", "hsv_sensor_fmu.py"),
+    FmuSpec("HsvSensor", "hsv_sensor_fmu.py", kernels=False),
     FmuSpec("HsvZeroDynamicsController", "hsv_zero_dynamics_controller_fmu.py"),
 )
 
@@ -141,9 +153,71 @@ def source_hash(spec: FmuSpec) -> str:
         h.update(name.encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
     h.update(b"requirements\0" + requirements_text().encode())
     h.update(b"pythonfmu\0" + _pythonfmu_version().encode())
+    h.update(b"kernel cache\0" + (b"1" if _ships_kernels(spec) else b"0"))
     # not the Python version: the FMI library uses CPython's stable ABI, and an FMU built under
     # one supported Python runs under another (docs/fmus.md, "Python versions")
     return h.hexdigest()
+
+
+#: the folder of the compiled kernels next to the FMUs (inside them: resources/KERNEL_CACHE_NAME)
+_SHARED_KERNEL_CACHE = ".kernel_cache"
+_warmed: dict[str, Path] | None = None
+
+
+def _ships_kernels(spec: FmuSpec) -> bool:
+    from hsv_components.jit import JIT_ENABLED
+    return spec.kernels and JIT_ENABLED
+
+
+def compiled_kernel_folders() -> dict[str, Path]:
+    """Compile (or load) every model kernel ahead of time, once per process
+    (:func:`hsv_components.jit.warm_kernels`); cache folder name -> its path in the writable
+    kernel cache (empty without numba or without a writable cache: nothing is shipped)."""
+    global _warmed
+    if _warmed is None:
+        from hsv_components import jit
+        # one process: a helper compiling the CDM's kernels on the second core was measured
+        # slower on a loaded 2-core machine (8.1 s of waiting against 7.4 s)
+        folders = jit.warm_kernels()
+        root = jit.cache_status().directory
+        _warmed = {} if root is None else {
+            name: Path(root) / name for name in folders.values() if (Path(root) / name).is_dir()}
+    return _warmed
+
+
+def _copy_kernel_folders(folders: dict[str, Path], dest: Path) -> None:
+    """Copy the kernels' cache files (``*.nbi``, ``*.nbc``) into ``dest/<folder>``."""
+    for name, src in folders.items():
+        target = dest / name
+        target.mkdir(parents=True, exist_ok=True)
+        for f in sorted(src.iterdir()):
+            if f.suffix in (".nbi", ".nbc") and f.is_file():
+                shutil.copyfile(f, target / f.name)
+
+
+def _share_kernels(dest_dir: Path, folders: dict[str, Path]) -> None:
+    """The shipped kernels also in ``<dest_dir>/.kernel_cache`` (read-only kernel cache of the
+    master: ``orchestration.run`` adds it), so that another user of the same FMU folder does
+    not compile them for the scenario checks either."""
+    shared = dest_dir / _SHARED_KERNEL_CACHE
+    missing = {n: p for n, p in folders.items() if not (shared / n).is_dir()}
+    if not missing:
+        return
+    tmp = dest_dir / f"{_SHARED_KERNEL_CACHE}.{os.getpid()}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    _copy_kernel_folders(missing, tmp)
+    shared.mkdir(exist_ok=True)
+    for name in missing:
+        try:
+            os.rename(tmp / name, shared / name)  # a complete folder or none
+        except OSError:  # another build was first
+            pass
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def shared_kernel_cache(fmu_dir: Path) -> Path:
+    """``<fmu_dir>/.kernel_cache``: the kernels shipped in the FMUs of that folder."""
+    return Path(fmu_dir) / _SHARED_KERNEL_CACHE
 
 
 def _cache_file(fmu: Path) -> Path:
@@ -171,11 +245,16 @@ def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, list[Path]]:
     req = stage / "requirements.txt"
     req.write_text(requirements_text())
     project.append(req)
+    kernels = compiled_kernel_folders() if _ships_kernels(spec) else {}
+    if kernels:  # resources/kernel_cache: the compiled kernels (hsv_fmu_support.slave adds it)
+        _copy_kernel_folders(kernels, stage / KERNEL_CACHE_NAME)
+        project.append(stage / KERNEL_CACHE_NAME)
     manifest = stage / MANIFEST_NAME
     manifest.write_text(json.dumps({
         "model_identifier": spec.model_identifier, "source_hash": source_hash(spec),
         "pythonfmu": _pythonfmu_version(),
         **{f"{pkg.name}_sha256": package_hash(pkg) for pkg in (LIBRARY_DIR, SUPPORT_DIR)},
+        "kernel_cache": sorted(kernels),
     }, indent=2) + "\n")
     project.append(manifest)
     return script, project
@@ -217,6 +296,8 @@ def build_fmu(spec: FmuSpec, dest_dir: str | Path | None = None, force: bool = F
             partial = fmu.with_name(fmu.name + ".partial")
             shutil.copyfile(built, partial)
             partial.replace(fmu)
+            if _ships_kernels(spec):
+                _share_kernels(dest_dir, compiled_kernel_folders())
     finally:
         sys.path[:] = saved_path
         for name in set(sys.modules) - saved_modules:  # the staged copies are gone
@@ -264,12 +345,27 @@ def main(argv: list[str] | None = None) -> int:
                     help="destination folder (default: the per-user FMU cache, %(default)s)")
     ap.add_argument("--force", action="store_true", help="rebuild even if the cache is current")
     args = ap.parse_args(argv)
+    from hsv_components import jit
     t0 = time.perf_counter()
-    for spec in FMUS:
-        r = build_fmu(spec, args.output, args.force)
-        print(f"{spec.model_identifier:20s} {'built ' if r.rebuilt else 'cached'} {r.seconds:6.2f} s"
-              f"  {r.path}")
-    print(f"total {time.perf_counter() - t0:.2f} s")
+    before = jit.compile_stats()
+    said: list[bool] = []
+
+    def announce() -> None:  # a cache miss only: the line says when compiling happens
+        if not said:
+            said.append(True)
+            print("compiling the model kernels ahead of time (shipped in the FMUs)…", flush=True)
+    remove = jit.on_compile(announce)
+    try:
+        for spec in FMUS:
+            r = build_fmu(spec, args.output, args.force)
+            print(f"{spec.model_identifier:20s} {'built ' if r.rebuilt else 'cached'} {r.seconds:6.2f} s"
+                  f"  {r.path}")
+    finally:
+        remove()
+    after = jit.compile_stats()
+    compiled = (f", of which {after.seconds - before.seconds:.2f} s compiling the model kernels"
+                if after.count > before.count else "")
+    print(f"total {time.perf_counter() - t0:.2f} s{compiled}")
     return 0
 
 
