@@ -392,8 +392,9 @@ class PlantSlave(HsvSlave):
         """Compile (or load) only the integrator that ``integrator`` selects, now rather than
         in the first doStep: one step of 1 ms from the initial state, result discarded."""
         try:
-            if self.integrator == INTEGRATOR_DOPRI54:
-                self.advance_adaptive(x0, u, 1e-3, self.rtol, 0.0)
+            pair = ADAPTIVE_INTEGRATORS.get(self.integrator)
+            if pair is not None:
+                self.advance_adaptive(x0, u, 1e-3, self.rtol, 0.0, pair)
             else:
                 self.advance(x0, u, 1e-3)
         except OutOfDomainError:

@@ -71,9 +71,11 @@ def _load(fmu: Path, tmp_path: Path, name: str, home: Path | None = None) -> tup
 
 
 def test_the_fmus_that_run_kernels_ship_their_compiled_cache(fmu_paths):
+    from hsv_components.controller.limit_aware import controller_kernels
     from hsv_components.truth_model import TruthModel
     TruthModel()  # the truth-model kernel's folder name is known once it is set up
-    expected = sorted(jit.KERNEL_FOLDERS[t] for t in ("truth_model", "cdm"))
+    controller_kernels()  # and the controller's (the thesis law and the limit-aware step)
+    expected = sorted(jit.KERNEL_FOLDERS[t] for t in jit.KERNEL_TAGS)
     for name in (PLANT, CDM_PLANT):
         with zipfile.ZipFile(fmu_paths[name]) as z:
             names = z.namelist()

@@ -164,5 +164,5 @@ def test_the_digest_does_not_depend_on_where_the_library_is(tmp_path):
 
 
 def test_warm_kernels_names_an_unknown_kernel():
-    with pytest.raises(ValueError, match=r"unknown kernel\(s\) \['cmd'\]; allowed: \['truth_model', 'cdm'\]"):
+    with pytest.raises(ValueError, match=r"unknown kernel\(s\) \['cmd'\]; allowed: \['truth_model', 'cdm', 'limit_aware'\]"):
         jit.warm_kernels(("truth_model", "cmd"))
