@@ -15,8 +15,8 @@
    co-simulation's output grid (targets 1e-3, 0.01 deg, 0.02 deg), loop wall time and
    real-time factor, the time per FMU (doStep, state save/restore, get/set), the master's own
    time, and the plant's derivative evaluations per simulated second (its
-   ``derivative_evaluations`` output, the accepted path; the variable mode integrates every
-   interval once more in its full step).
+   ``derivative_evaluations`` output, the accepted path; the variable mode integrates the second
+   half of every step once more in its full step).
 3. The targets: the shipped run at >= 300x real time (loop); its loop >= 2.5x faster than the
    fastest fixed step that meets the targets; the speed-up against the baseline.
 4. The physical limit: the monolithic reference (one ODE) at looser tolerances, the cheapest
@@ -461,7 +461,8 @@ def main(argv=None) -> int:
         co = shipped["plant_evaluations_per_simulated_s"]
         print(f"  physical limit: the monolithic {cheapest['method']} at rtol {cheapest['rtol']:g} is as accurate "
               f"with {cheapest['rhs_evaluations_per_simulated_s']:.0f} evaluations per simulated s; the co-simulation's "
-              f"plant spends {co:.0f} on its accepted path (about {2 * co:.0f} with the full steps of the estimate)")
+              f"plant spends {co:.0f} on its accepted path (about {1.5 * co:.0f} with the full steps of the estimate,"
+              " which integrate the second half of each step once more)")
     if "rerun_bit_identical" in record:
         print(f"  rerun bit-identical: {record['rerun_bit_identical']}")
     if args.json:
