@@ -18,8 +18,9 @@ Every FMU is timed on four paths, each ``set inputs + doStep + get outputs``:
 
 The FMUs:
 
-* plant (``HsvTruthModelPlant``), h = 0.01 s (4 internal RK4 steps), held at its trim: setReal
-  (2 inputs) + doStep + getReal (every Real output), against ``TruthModel.advance`` +
+* plant (``HsvTruthModelPlant``), h = 0.01 s (its default integrator: Dormand--Prince 5(4) at
+  rtol 1e-6), held at its trim: setReal (2 inputs) + doStep + getReal (every Real output),
+  against ``TruthModel.advance_adaptive`` (same integrator, tolerance and step memory) +
   ``TruthModel.loads`` called directly in the same process (the same physics work); the
   ratio target is <= 1.2.
 * actuator (``HsvActuator``): setReal (2 commands) + doStep + getReal (4 Real outputs).
@@ -55,6 +56,8 @@ sys.path.insert(0, str(ROOT))
 
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2ValueReference  # noqa: E402
+
+from fmus.hsv_fmu_support.plant import DEFAULT_INTEGRATOR_RTOL  # noqa: E402
 
 H_S = 0.01       # the step of the target
 EXTRA_H_S = (0.05,)  # for information: the FMI cost per step is fixed, the physics grows with h
@@ -229,9 +232,11 @@ def main(argv=None) -> int:
             steps = _steps(h_s)
 
             def run():
-                x = x_box[0]
+                # the FMU's default integrator: Dormand-Prince 5(4) at its default rtol, the step
+                # memory carried from call to call as the FMU carries it
+                x, h_next = x_box[0], 0.0
                 for _ in range(steps):
-                    x = model.advance(x, u, h_s)
+                    x, h_next, _ = model.advance_adaptive(x, u, h_s, rtol=DEFAULT_INTEGRATOR_RTOL, h_try_s=h_next)
                     model.loads(x, u)
 
             return run, lambda: x_box.__setitem__(0, tr.state.copy()), steps
@@ -283,7 +288,7 @@ def main(argv=None) -> int:
                     exe, fmu, in_refs, in_values, others_outs[label])
 
     print(f"plant FMU: setReal(2) + doStep + getReal({len(pouts)} Real outputs), against"
-          " TruthModel.advance + loads called directly (best of"
+          " TruthModel.advance_adaptive + loads called directly (best of"
           f" {REPEATS} loops of min({STEPS}, 2 s / h) steps) [us per step]")
     def us(value) -> str:
         return "     -" if value is None else f"{value:6.1f}"
