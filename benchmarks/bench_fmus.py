@@ -7,7 +7,7 @@ Every FMU is timed on four paths, each ``set inputs + doStep + get outputs``:
 * **fmpy arrays**: fmpy's ``fmi2SetReal`` / ``fmi2DoStep`` / ``fmi2GetReal`` wrappers with
   arrays built once (fmpy's per-call Python wrapper is still in);
 * **ctypes**: ``ctypes.CFUNCTYPE`` prototypes bound once to the FMU's library and arrays built
-  once, the calls :mod:`orchestration.master` makes, i.e. what the FMU itself costs a Python
+  once, the calls :mod:`orchestration.fmi_binding` makes, i.e. what the FMU itself costs a Python
   host with fixed connection tables;
 * **C host**: the same calls from a C program (``benchmarks/fmi_host_bench.c``, compiled with
   ``gcc`` into a temporary folder; skipped without it) in its own process, the way libcosim or
@@ -64,7 +64,7 @@ REPEATS = 41
 THESIS_LAW = "IMC thesis law"
 PATHS = ("fmpy", "fmpy_arrays", "ctypes")
 
-# the prototypes of orchestration.master (foreign-function objects independent of fmpy's)
+# the prototypes of orchestration.fmi_binding (foreign-function objects independent of fmpy's)
 _REALS = ctypes.CFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double))
 _DO_STEP = ctypes.CFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
 

@@ -43,7 +43,8 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
-from .master import Connection, FmuInstance, Master, MasterError, MasterOptions, RunStatistics, RunStopped
+from .fmi_binding import FmuInstance
+from .master import Connection, Master, MasterError, MasterOptions, RunStatistics, RunStopped
 from .progress import ProgressBar, setup_step
 from .results import (NO_STOP_REASON_YET, OutputFolderError, ResultsWriteError, ResultWriter, prepare_output_dir,
                       remove_stale_results, write_metadata)

@@ -193,7 +193,8 @@ _IMC_MEASURED = ("mach", "flight_path_angle_rad", "alpha_rad", "pitch_rate_rad_s
 
 def _imc_loop(fmu_paths, with_sensor: bool, **sensor_parameters):
     """The IMC loop through the master, with the sensor listed first (the order must not matter)."""
-    from orchestration.master import Connection, FmuInstance, Master, MasterOptions
+    from orchestration.fmi_binding import FmuInstance
+    from orchestration.master import Connection, Master, MasterOptions
     names = {"plant": "HsvTruthModelPlant", "actuator": "HsvActuator", "controller": "HsvImcController"}
     if with_sensor:
         names = {"sensor": SENSOR, **names}

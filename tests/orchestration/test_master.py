@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from orchestration.master import (Connection, FmuInstance, Master, MasterError, MasterOptions,
-                                  RunStopped)
+from orchestration.fmi_binding import FmuInstance
+from orchestration.master import Connection, Master, MasterError, MasterOptions, RunStopped
 from orchestration.step_control import StepControlParams, to_seconds, to_ticks
 
 pytestmark = pytest.mark.integration
