@@ -65,7 +65,7 @@ sys.path.insert(0, str(ROOT))
 from hsv_components import reference as ref  # noqa: E402
 from hsv_components.state import StateIndex  # noqa: E402
 from hsv_components.units import DEG  # noqa: E402
-from orchestration.campaign import document_to_toml  # noqa: E402
+from orchestration.scenario_toml import document_to_toml  # noqa: E402
 from orchestration.results import load_results  # noqa: E402
 from orchestration.run import run_scenario  # noqa: E402
 

@@ -183,7 +183,7 @@ def scenario_file(path_or_name: str | Path, folder: Path, **overrides) -> Path:
         doc = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(str(path), [f"cannot be read as TOML: {exc}"]) from None
-    from .campaign import document_to_toml
+    from .scenario_toml import document_to_toml
     for key, value in overrides.items():
         _override(doc, key, value)
     folder.mkdir(parents=True, exist_ok=True)
@@ -206,7 +206,7 @@ def run_scenario(path_or_name: str | Path, out_dir: str | Path | None = None, *,
     """
     from .progress import setup_step
     from .run import run_scenario as _run
-    from .run import validate_scenario
+    from .composition import validate_scenario
     from .scenario import load_scenario
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="hsv_run_"))
     fmus = Path(fmu_dir) if fmu_dir is not None else None
@@ -223,8 +223,8 @@ def run_reference(path_or_name: str | Path, out_dir: str | Path | None = None, *
                   method: str = "dopri54", **overrides) -> RunData:
     """The scenario's commands through the monolithic reference (one ODE: truth model,
     actuators, controller), as ``hsv-cosim reference`` does; same result format as a run."""
-    from .run import check_initial_conditions
-    from .run import run_reference as _ref
+    from .composition import check_initial_conditions
+    from .scenario_reference import run_reference as _ref
     from .scenario import load_scenario
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="hsv_reference_"))
     path = scenario_file(path_or_name, out, **overrides)
@@ -266,7 +266,7 @@ class CampaignData:
 
 def load_campaign(campaign_dir: str | Path) -> CampaignData:
     """The finished cases and the summary of a campaign folder (``hsv-cosim campaign -o DIR``)."""
-    from .campaign import CampaignStore
+    from .campaign_store import CampaignStore
     from .results import RunFolderError
     folder = Path(campaign_dir)
     if not (folder / "cases.jsonl").is_file() and not (folder / "plan.json").is_file():

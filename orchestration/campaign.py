@@ -5,7 +5,15 @@ runs :func:`run_campaign`.  The scenario's ``[campaign]`` section
 (:mod:`orchestration.campaign_schema`) names the dispersed parameters and their distributions,
 the number of cases, the seed and the pass/fail criteria.
 
-Plan.  Every case is drawn up front (:func:`sample_plan`) from one
+The campaign is split by job: the plan (:mod:`orchestration.campaign_plan`), the criteria and
+metrics of a case (:mod:`orchestration.campaign_criteria`), the executors (one case in a worker,
+the local process pool, Dask: :mod:`orchestration.campaign_executor`) and the campaign folder
+(:mod:`orchestration.campaign_store`); this module composes them (:func:`run_campaign`).  The
+FMUs are built, read and checked by the run's composition root
+(:mod:`orchestration.composition`), and every case runs through
+:func:`orchestration.run.run_scenario`.
+
+Plan.  Every case is drawn up front (:func:`~orchestration.campaign_plan.sample_plan`) from one
 ``numpy.random.Generator(PCG64(seed))``: a (cases x dispersions) block of 53-bit integers, case
 after case, each dispersion in file order, turned into a uniform in (0, 1) and through the
 inverse CDF into the sample (one uniform per value, for every distribution).  Case i's values
@@ -80,826 +88,38 @@ parent writes results, so DIR need not be shared.
 """
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import math
-import multiprocessing
 import os
-import re
-import shutil
-import signal
-import socket
 import sys
-import tempfile
 import time
-import traceback
-from collections import Counter, deque
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+import tomllib
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
-
-import numpy as np
 
 from hsv_components import jsonio
 
-from .campaign_schema import (NOISE_SEED_PARAMETER, SENSOR_FMU, BandCriterion, CampaignSpec,
-                              CompletedCriterion, MaxDurationCriterion, campaign_fmu_problems)
-from .scenario import Scenario, ScenarioError, load_scenario, si_parameter_name, unit_suffix
-
-PLAN_FORMAT = 1
-#: the files and folders of a campaign in its output folder (``restart`` deletes these only)
-CAMPAIGN_FILES = ("plan.json", "cases.jsonl", "cases.csv", "summary.json")
-CAMPAIGN_DIRS = ("histories", "cases", "plots")
-#: the fixed leading columns of a case row
-ROW_FIELDS = ("case_id", "status", "passed", "failed_criteria", "stop_reason", "completed", "end_time_s",
-              "wall_time_s", "worker", "started_at", "finished_at", "kept", "error")
-#: columns that differ between two runs of the same case (compare the rest)
-VOLATILE_FIELDS = ("wall_time_s", "worker", "started_at", "finished_at")
-_UNIFORM_BITS = 53
-
-
-class CampaignError(ValueError):
-    """A campaign cannot start or resume (the message says why and what to do)."""
-
-
-class CaseInterrupted(Exception):
-    """A case stopped by Ctrl-C in its worker: not a result, it is rerun on resume."""
-
-
-# ---------------------------------------------------------------------------------------
-# the plan
-@dataclass(frozen=True)
-class CasePlan:
-    """One case: ``values`` maps ``component.<SI parameter>`` to its SI value (the
-    dispersions, in file order), ``noise_seeds`` the sensors' ``noise_seed``; ``sample``: its
-    full history is kept even if it passes."""
-
-    case_id: int
-    values: dict[str, float]
-    noise_seeds: dict[str, int]
-    sample: bool
-
-    def to_json(self) -> dict:
-        return {"case_id": self.case_id, "values": self.values, "noise_seeds": self.noise_seeds,
-                "sample": self.sample}
-
-
-@dataclass(frozen=True)
-class Plan:
-    cases: tuple[CasePlan, ...]
-    fingerprint: str
-    seed: int
-    cases_in_file: int
-    fmu_hashes: dict[str, str]
-    scenario_model: dict
-
-    def to_json(self, source: str, digest: str) -> dict:
-        return {"format": PLAN_FORMAT, "scenario_file": source, "scenario_sha256": digest,
-                "fingerprint": self.fingerprint, "seed": self.seed, "cases_in_file": self.cases_in_file,
-                "cases": len(self.cases), "fmu_hashes": self.fmu_hashes, "scenario_model": self.scenario_model,
-                "plan": [c.to_json() for c in self.cases]}
-
-
-def _si_key(key: str, value: Any) -> str:
-    """The SI name a component parameter key stands for (``init_altitude_ft`` -> ``init_altitude_m``)."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return si_parameter_name(key)[0]
-    return key
-
-
-def _sensor_components(sc: Scenario) -> list[str]:
-    return sorted(n for n, c in sc.components.items() if c.fmu == SENSOR_FMU)
-
-
-def _samples(camp: CampaignSpec, n: int) -> np.ndarray:
-    """(n, dispersions) samples in the unit of each dispersion's name (before ``apply``)."""
-    from scipy.special import ndtr, ndtri
-    rng = np.random.Generator(np.random.PCG64(camp.seed))
-    k = rng.integers(0, 2 ** _UNIFORM_BITS, size=(n, len(camp.dispersions)), dtype=np.int64)
-    u = (k.astype(np.float64) + 0.5) / 2.0 ** _UNIFORM_BITS  # in (0, 1): the inverse CDFs stay finite
-    out = np.empty_like(u)
-    for j, d in enumerate(camp.dispersions):
-        if d.distribution == "normal":
-            out[:, j] = d.mean + d.std * ndtri(u[:, j])
-        elif d.distribution == "uniform":
-            out[:, j] = d.low + (d.high - d.low) * u[:, j]
-        else:  # truncated normal: the inverse CDF of the normal restricted to [low, high]
-            a, b = ndtr((d.low - d.mean) / d.std), ndtr((d.high - d.mean) / d.std)
-            x = d.mean + d.std * ndtri(a + u[:, j] * (b - a))
-            if not (np.all(x >= d.low) and np.all(x <= d.high)):  # the tails of ndtri: never seen
-                raise CampaignError(f"campaign.dispersions[{j}] ({d.parameter}): truncated normal sampling left "
-                                    f"[{d.low}, {d.high}] (mean {d.mean}, std {d.std}: too far in the tail)")
-            out[:, j] = x
-    return out
-
-
-def scenario_fingerprint_model(sc: Scenario) -> dict:
-    """The validated scenario as JSON data without the settings that do not change a case."""
-    d = sc.model_dump(mode="json", by_alias=True)
-    if d.get("campaign"):
-        d["campaign"].pop("cases", None)
-        d["campaign"].pop("max_cases_per_worker", None)
-    return d
-
-
-def sample_plan(sc: Scenario, n_cases: int | None = None, fmu_hashes: dict[str, str] | None = None) -> Plan:
-    """Every case of the campaign (the first ``n_cases``, default ``campaign.cases``).
-
-    Raises
-    ------
-    CampaignError
-        If the scenario has no ``[campaign]`` section or ``n_cases`` < 1.
-    """
-    camp = sc.campaign
-    if camp is None:
-        raise CampaignError(f"scenario {sc.scenario.name!r} has no [campaign] section")
-    n = camp.cases if n_cases is None else int(n_cases)
-    if n < 1:
-        raise CampaignError(f"cases={n_cases}: allowed at least 1")
-    x = _samples(camp, n)
-    keep_rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(camp.seed, spawn_key=(1,))))
-    order = np.argsort(keep_rng.random(camp.cases), kind="stable")
-    sample = set(int(i) for i in order[: camp.keep_sample])
-    sensors = _sensor_components(sc) if camp.noise_seeds else []
-    cases = []
-    for i in range(n):
-        values = {}
-        for j, d in enumerate(camp.dispersions):
-            comp, (si_name, factor) = d.component, d.si_parameter()
-            if d.apply == "set":
-                v = factor * x[i, j]
-            else:
-                base = float(sc.components[comp].si_parameters()[si_name])
-                v = base + factor * x[i, j] if d.apply == "add" else base * x[i, j]
-            values[f"{comp}.{si_name}"] = float(v)
-        seeds = {f"{s}.{NOISE_SEED_PARAMETER}": int(np.random.SeedSequence(camp.seed, spawn_key=(2, i, k))
-                                                   .generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF)
-                 for k, s in enumerate(sensors)}
-        cases.append(CasePlan(i, values, seeds, i in sample))
-    model = scenario_fingerprint_model(sc)
-    hashes = dict(sorted((fmu_hashes or {}).items()))
-    fp = hashlib.sha256(json.dumps({"scenario": model, "fmus": hashes}, sort_keys=True).encode()).hexdigest()
-    return Plan(tuple(cases), fp, camp.seed, camp.cases, hashes, model)
-
-
-# ---------------------------------------------------------------------------------------
-# a case's scenario, and its file
-def case_scenario(base: Scenario, case: CasePlan, extra_columns: Iterable[str] = ()) -> Scenario:
-    """The base scenario with the case's values (SI keys, replacing any setting of the same
-    parameter), without ``[campaign]``, with ``extra_columns`` added to a non-empty output
-    selection."""
-    d = base.model_dump(by_alias=True, exclude={"campaign"}, exclude_none=True)
-    for ref, value in list(case.values.items()) + list(case.noise_seeds.items()):
-        comp, si_name = ref.split(".", 1)
-        params = d["components"][comp].setdefault("parameters", {})
-        for k in [k for k, v in params.items() if _si_key(k, v) == si_name]:
-            del params[k]
-        params[si_name] = value
-    outputs = d.setdefault("outputs", {})
-    variables = list(outputs.get("variables") or [])
-    for c in extra_columns:
-        if c not in variables:
-            variables.append(c)
-    outputs["variables"] = variables
-    d["scenario"]["description"] = (f"case {case.case_id} of the campaign of {base.scenario.name!r} (seed "
-                                    f"{base.campaign.seed if base.campaign else '-'}); "
-                                    + d["scenario"].get("description", ""))
-    return Scenario.model_validate(d)
-
-
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
-
-
-def _toml_key(k: str) -> str:
-    return k if _BARE_KEY.match(k) else json.dumps(k)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)  # a JSON string (\" \\ \n \uXXXX escapes) is a TOML basic string
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} {v!r} to TOML")
-
-
-def _is_table_array(v: Any) -> bool:
-    return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
-
-
-def _toml_table(lines: list[str], path: list[str], d: dict, header: str | None) -> None:
-    scalars = [k for k, v in d.items() if not isinstance(v, dict) and not _is_table_array(v)]
-    if header is not None and (scalars or len(scalars) == len(d) or header.startswith("[[")):
-        lines.append(header)  # (a table of tables only needs no header of its own)
-    for k, v in d.items():
-        if not isinstance(v, dict) and not _is_table_array(v):
-            lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
-    for k, v in d.items():
-        if isinstance(v, dict):
-            p = path + [_toml_key(k)]
-            lines.append("")
-            _toml_table(lines, p, v, f"[{'.'.join(p)}]")
-    for k, v in d.items():
-        if _is_table_array(v):
-            p = path + [_toml_key(k)]
-            for item in v:
-                lines.append("")
-                _toml_table(lines, p, item, f"[[{'.'.join(p)}]]")
-
-
-def document_to_toml(d: dict, comment: str) -> str:
-    """A TOML document for a scenario's nested dict (tables, arrays of tables, scalars, arrays),
-    headed by the line ``# comment``."""
-    lines: list[str] = [f"# {comment}"]
-    _toml_table(lines, [], d, None)
-    return "\n".join(lines) + "\n"
-
-
-def scenario_to_toml(sc: Scenario) -> str:
-    """A scenario file for ``sc`` (every setting written out; loads back to an equal scenario)."""
-    return document_to_toml(sc.model_dump(by_alias=True, exclude_none=True),
-                            "a case of a robustness campaign, written by hsv-cosim campaign (orchestration/campaign.py)")
-
-
-# ---------------------------------------------------------------------------------------
-# criteria, metrics, compact history
-@dataclass(frozen=True)
-class CriterionOutcome:
-    name: str
-    passed: bool
-    margin: float
-    margin_unit: str  # the SI suffix of the margin's column ('' dimensionless, '_s' ...)
-    detail: str
-
-
-def _column(cols: dict[str, np.ndarray], name: str, n: int) -> np.ndarray:
-    v = cols.get(name)
-    if v is None:
-        if n == 0:
-            return np.zeros(0)
-        raise ValueError(f"the criterion's variable {name!r} was not recorded (recorded: {sorted(cols)[:8]}...)")
-    return np.asarray(v, dtype=float)
-
-
-def evaluate_criteria(camp: CampaignSpec, t: np.ndarray, cols: dict[str, np.ndarray], completed: bool,
-                      end_time_s: float, start_time_s: float, stop_time_s: float) -> list[CriterionOutcome]:
-    """The campaign's criteria on one run's recorded outputs (see the module docstring)."""
-    eps = 1e-9
-    t = np.asarray(t, dtype=float)
-    n = t.size
-    last = float(t[-1]) if n else start_time_s
-    out = []
-    for c in camp.criteria:
-        if isinstance(c, CompletedCriterion):
-            out.append(CriterionOutcome(c.name, bool(completed), end_time_s - stop_time_s, "_s",
-                                        "" if completed else f"the run ended at t={end_time_s:.6g} s"))
-        elif isinstance(c, BandCriterion):
-            y = _column(cols, c.variable, n)
-            target = _column(cols, c.reference, n) if c.reference else np.full(n, c.target_si())
-            hi = c.to_time_s if c.to_time_s is not None else stop_time_s
-            sel = (t >= c.from_time_s - eps) & (t <= hi + eps)
-            tol = c.tolerance_si()
-            suffix = unit_suffix(c.variable)
-            if not np.any(sel):
-                out.append(CriterionOutcome(c.name, False, math.nan, suffix,
-                                            f"no output in [{c.from_time_s:g}, {hi:g}] s (the run ended at "
-                                            f"t={last:.6g} s)"))
-                continue
-            dev = np.abs(y[sel] - target[sel])
-            k = int(np.nanargmax(dev)) if np.any(np.isfinite(dev)) else 0
-            peak = float(dev[k]) if np.all(np.isfinite(dev)) else math.inf
-            covered = last >= hi - eps
-            ok = covered and peak <= tol
-            detail = ""
-            if not covered:
-                detail = f"the run ended at t={last:.6g} s, before the window's end {hi:g} s"
-            elif not ok:
-                detail = (f"|{c.variable} - {c.reference or repr(c.target_si())}| = {peak:.6g} > {tol:.6g} "
-                          f"at t={float(t[sel][k]):.6g} s")
-            out.append(CriterionOutcome(c.name, bool(ok), tol - peak, suffix, detail))
-        elif isinstance(c, MaxDurationCriterion):
-            y = _column(cols, c.variable, n)
-            if c.op == "true":
-                cond = y > 0.5
-            elif c.op == "false":
-                cond = ~(y > 0.5)
-            else:
-                v = c.value_si()
-                cond = {">=": y >= v, "<=": y <= v, ">": y > v, "<": y < v}[c.op]
-            longest, at = 0.0, math.nan
-            i = 0
-            while i < n:
-                if cond[i]:
-                    j = i
-                    while j + 1 < n and cond[j + 1]:
-                        j += 1
-                    dur = float(t[j + 1] - t[i]) if j + 1 < n else float(t[j] - t[i])
-                    if math.isnan(at) or dur > longest:
-                        longest, at = dur, float(t[i])
-                    i = j + 1
-                else:
-                    i += 1
-            ok = longest <= c.max_s
-            out.append(CriterionOutcome(c.name, bool(ok), c.max_s - longest, "_s",
-                                        "" if ok else f"{c.variable} {c.op} {c.value if c.value is not None else ''}"
-                                        f" for {longest:.6g} s > {c.max_s:g} s from t={at:.6g} s"))
-    return out
-
-
-def run_metrics(cols: dict[str, np.ndarray], metadata: dict, completed: bool, stop_reason: str,
-                stop_time_s: float) -> dict[str, float]:
-    """Tracking metrics per command (:func:`hsv_components.reference.tracking_metrics` on the
-    run's columns); empty if the scenario has no vehicle loop with M and alpha references."""
-    from types import SimpleNamespace
-
-    from hsv_components.reference import tracking_metrics
-    from .plots import run_series
-    if "time_s" not in cols or np.asarray(cols["time_s"]).size == 0:
-        return {}
-    rs = run_series(cols, metadata)
-    if rs.mach_ref is None or rs.alpha_ref_rad is None or np.all(np.isnan(rs.mach)):
-        return {}
-    commands = []
-    for tc in rs.command_times_s:
-        k = int(np.searchsorted(rs.t, tc - 1e-9))
-        if k < rs.t.size:
-            commands.append(SimpleNamespace(time_s=tc, mach=float(rs.mach_ref[k]), gamma_rad=float(rs.gamma_ref[k])))
-    res = SimpleNamespace(t=rs.t, z=rs.z, mach=rs.mach, gamma_rad=rs.gamma_rad, alpha_ref_rad=rs.alpha_ref_rad,
-                          case=SimpleNamespace(commands=commands, stop_time_s=stop_time_s),
-                          stop_reason=stop_reason, completed=completed)
-    flat = {}
-    for ph in tracking_metrics(res)["phases"]:
-        tag = f"cmd_at_{ph['command_time_s']:g}s"
-        for k, v in ph.items():
-            if k not in ("command_time_s", "mach_ref") and isinstance(v, (int, float)):
-                flat[f"metric.{tag}.{k}"] = float(v)
-    return flat
-
-
-def history_grid(start_time_s: float, stop_time_s: float, interval_s: float) -> np.ndarray:
-    n = int(math.floor((stop_time_s - start_time_s) / interval_s + 1e-9))
-    return start_time_s + interval_s * np.arange(n + 1)
-
-
-def compact_history(t: np.ndarray, cols: dict[str, np.ndarray], names: Iterable[str], start_time_s: float,
-                    stop_time_s: float, interval_s: float) -> dict[str, np.ndarray]:
-    """``names`` interpolated onto the campaign's history grid (NaN past the record's end)."""
-    grid = history_grid(start_time_s, stop_time_s, interval_s)
-    t = np.asarray(t, dtype=float)
-    out = {"time_s": grid}
-    inside = grid <= (t[-1] + 1e-9 if t.size else -np.inf)
-    for name in names:
-        y = np.full(grid.size, np.nan)
-        if t.size and name in cols:
-            y[inside] = np.interp(grid[inside], t, np.asarray(cols[name], dtype=float))
-        out[name] = y
-    return out
-
-
-# ---------------------------------------------------------------------------------------
-# one case in a worker
-@dataclass(frozen=True)
-class CaseTask:
-    """Everything a worker needs for one case (picklable; no open files, no FMU)."""
-
-    case: CasePlan
-    base: Scenario
-    source: str
-    fmu_dir: str | None
-    extra_columns: tuple[str, ...]
-    history_columns: tuple[str, ...]
-
-
-_IN_CASE = False
-#: a local worker saw Ctrl-C: the running case stops, and the worker starts no other
-_INTERRUPTED = False
-
-
-def _on_sigint(signum, frame):  # installed in local workers (the parent sees the same Ctrl-C)
-    global _INTERRUPTED
-    _INTERRUPTED = True
-    if _IN_CASE:
-        raise KeyboardInterrupt
-
-
-def _worker_init() -> None:
-    signal.signal(signal.SIGINT, _on_sigint)
-
-
-def _read_files(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
-
-
-def _now() -> str:
-    from datetime import datetime
-    return datetime.now().isoformat(timespec="milliseconds")
-
-
-def _base_row(case: CasePlan) -> dict:
-    row: dict[str, Any] = {"case_id": case.case_id, "status": "error", "passed": False, "failed_criteria": "",
-                           "stop_reason": "", "completed": False, "end_time_s": math.nan, "wall_time_s": math.nan,
-                           "worker": f"{socket.gethostname()}:{os.getpid()}", "started_at": _now(),
-                           "finished_at": "", "kept": False, "error": ""}
-    row.update({f"param.{k}": v for k, v in case.values.items()})
-    row.update({f"param.{k}": v for k, v in case.noise_seeds.items()})
-    return row
-
-
-def run_case(task: CaseTask) -> dict:
-    """Run one case; returns ``{"row": ..., "history": {...}, "files": {...} or None}``.
-
-    Never raises for a failing or erroring case (the error is in the row); raises
-    :class:`CaseInterrupted` only when Ctrl-C stopped it.
-    """
-    global _IN_CASE
-    case, sc_base = task.case, task.base
-    if _INTERRUPTED:
-        raise CaseInterrupted(f"case {case.case_id}: not started, the worker saw Ctrl-C")
-    camp = sc_base.campaign
-    t_wall = time.perf_counter()
-    row = _base_row(case)
-    history: dict[str, np.ndarray] = {}
-    tmp = Path(tempfile.mkdtemp(prefix=f"hsv_case_{case.case_id:04d}_"))
-    t0, t1 = sc_base.scenario.start_time_s, sc_base.scenario.stop_time_s
-    try:
-        _IN_CASE = True
-        from .master import RunStopped
-        from .results import load_results
-        from .run import run_scenario
-        sc = case_scenario(sc_base, case, task.extra_columns)
-        (tmp / "scenario.toml").write_text(scenario_to_toml(sc))
-        fmu_dir = Path(task.fmu_dir) if task.fmu_dir and Path(task.fmu_dir).is_dir() else None
-        try:
-            res = run_scenario(tmp / "scenario.toml", tmp, fmu_dir=fmu_dir, progress=False)
-            completed, stop_reason = res.completed, res.stop_reason
-            end_time_s = float(res.metadata.get("end_time_s", math.nan))
-        except RunStopped as exc:  # e.g. initialization failed (an untrimmable dispersed model)
-            completed, stop_reason, end_time_s = False, exc.reason, t0
-        if _INTERRUPTED:
-            raise CaseInterrupted(f"case {case.case_id}: interrupted by Ctrl-C")
-        try:
-            cols, meta = load_results(tmp)
-        except (OSError, ValueError, KeyError):
-            cols, meta = {"time_s": np.zeros(0)}, {}
-        meta.setdefault("scenario", {}).setdefault("content", (tmp / "scenario.toml").read_text())
-        t = np.asarray(cols.get("time_s", np.zeros(0)), dtype=float)
-        outcomes = evaluate_criteria(camp, t, cols, completed, end_time_s, t0, t1)
-        metrics = run_metrics(cols, meta, completed, stop_reason, t1)
-        history = compact_history(t, cols, task.history_columns, t0, t1, camp.history_interval_s)
-        passed = all(o.passed for o in outcomes)
-        row.update({"status": "passed" if passed else "failed", "passed": passed,
-                    "failed_criteria": ";".join(o.name for o in outcomes if not o.passed),
-                    "stop_reason": stop_reason, "completed": bool(completed), "end_time_s": end_time_s})
-        for o in outcomes:
-            row[f"pass.{o.name}"] = o.passed
-            row[f"margin.{o.name}{o.margin_unit}"] = o.margin
-        details = "; ".join(f"{o.name}: {o.detail}" for o in outcomes if o.detail)
-        if details:
-            row["criteria_detail"] = details
-        row.update(metrics)
-    except (KeyboardInterrupt, CaseInterrupted):
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise CaseInterrupted(f"case {case.case_id}: interrupted by Ctrl-C") from None
-    except Exception as exc:  # a real error: a row, not a dead campaign
-        if _INTERRUPTED:  # a KeyboardInterrupt inside an FMU comes back as an FMU error
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise CaseInterrupted(f"case {case.case_id}: interrupted by Ctrl-C ({type(exc).__name__})") from None
-        tb = traceback.format_exc(limit=8)
-        row.update({"status": "error", "passed": False, "error": f"{type(exc).__name__}: {exc}\n{tb}"[-4000:]})
-    finally:
-        _IN_CASE = False
-    row["wall_time_s"] = time.perf_counter() - t_wall
-    row["finished_at"] = _now()
-    keep = (camp.keep_failing and not row["passed"]) or (row["passed"] and case.sample)
-    row["kept"] = bool(keep)
-    files = _read_files(tmp) if keep else None
-    base = sc_base.outputs.file
-    if files and f"{base}.npz" in files:
-        files.pop(f"{base}.csv", None)  # the same rows as the .npz (a 2200-s case: 6 MB of text)
-    shutil.rmtree(tmp, ignore_errors=True)
-    return {"row": row, "history": history, "files": files}
-
-
-def _error_outcome(case: CasePlan, message: str) -> dict:
-    row = _base_row(case)
-    row.update({"status": "error", "error": message, "finished_at": _now(), "worker": "", "started_at": ""})
-    return {"row": row, "history": {}, "files": None}
-
-
-# ---------------------------------------------------------------------------------------
-# the campaign folder
-def case_name(case_id: int) -> str:
-    return f"case_{case_id:04d}"
-
-
-def _jsonable(v):
-    if isinstance(v, (np.floating, np.integer, np.bool_)):
-        return v.item()
-    raise TypeError(f"not JSON: {type(v).__name__}")
-
-
-def _json_row(row: dict) -> str:
-    # strict JSON: a non-finite value is null (read back as NaN, _row_from_json)
-    return jsonio.dumps(row, default=_jsonable)
-
-
-def _row_from_json(row: dict) -> dict:
-    """A row of cases.jsonl as written: null (a non-finite number) back to NaN."""
-    return {k: (math.nan if v is None else v) for k, v in row.items()}
-
-
-class CampaignStore:
-    """The campaign's files in its output folder; the parent process is the only writer."""
-
-    def __init__(self, out_dir: str | Path):
-        self.dir = Path(out_dir)
-
-    def clear(self) -> None:
-        for name in CAMPAIGN_FILES:
-            (self.dir / name).unlink(missing_ok=True)
-        for name in CAMPAIGN_DIRS:
-            shutil.rmtree(self.dir / name, ignore_errors=True)
-
-    def read_plan(self) -> dict | None:
-        p = self.dir / "plan.json"
-        if not p.is_file():
-            return None
-        try:
-            return json.loads(p.read_text())
-        except ValueError as exc:
-            raise CampaignError(f"{p}: not a readable plan ({exc}); use --restart to start over") from None
-
-    def write_plan(self, plan: Plan, source: str, digest: str) -> None:
-        self.dir.mkdir(parents=True, exist_ok=True)
-        tmp = self.dir / "plan.json.partial"
-        tmp.write_text(json.dumps(plan.to_json(source, digest), indent=1))
-        tmp.replace(self.dir / "plan.json")
-
-    def read_rows(self) -> tuple[dict[int, dict], int]:
-        """(finished rows by case id, number of unreadable lines ignored)."""
-        p = self.dir / "cases.jsonl"
-        rows: dict[int, dict] = {}
-        bad = 0
-        if not p.is_file():
-            return rows, bad
-        for line in p.read_text().splitlines():
-            if not line.strip():
-                continue
-            try:
-                r = _row_from_json(json.loads(line))
-                rows[int(r["case_id"])] = r
-            except (ValueError, KeyError, TypeError):
-                bad += 1  # a line torn by a kill during its write: that case is rerun
-        return rows, bad
-
-    def record(self, outcome: dict) -> dict:
-        """Write a finished case: its compact history, its kept files, then its row."""
-        row = outcome["row"]
-        name = case_name(int(row["case_id"]))
-        hist = outcome.get("history") or {}
-        if hist:
-            d = self.dir / "histories"
-            d.mkdir(parents=True, exist_ok=True)
-            tmp = d / f"{name}.partial.npz"
-            np.savez_compressed(tmp, **hist)
-            tmp.replace(d / f"{name}.npz")
-        files = outcome.get("files")
-        if files is not None:
-            d = self.dir / "cases" / name
-            shutil.rmtree(d, ignore_errors=True)
-            d.mkdir(parents=True)
-            for fname, data in files.items():
-                (d / fname).write_bytes(data)
-            (d / "case.json").write_text(jsonio.dumps(row, indent=1, default=_jsonable))
-        with open(self.dir / "cases.jsonl", "a") as f:
-            f.write(_json_row(row) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-        return row
-
-    def write_csv(self, rows: dict[int, dict]) -> Path:
-        cols = table_columns(rows.values())
-        p = self.dir / "cases.csv"
-        tmp = self.dir / "cases.csv.partial"
-        with open(tmp, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(cols)
-            for cid in sorted(rows):
-                r = rows[cid]
-                w.writerow([_csv_cell(r.get(c, "")) for c in cols])
-        tmp.replace(p)
-        return p
-
-
-def _csv_cell(v) -> str:
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, str):
-        return v.replace("\n", " | ")
-    return str(v)
-
-
-def table_columns(rows: Iterable[dict]) -> list[str]:
-    """Fixed fields, then ``param.*``, ``pass.*``, ``margin.*``, ``metric.*``, then the rest."""
-    keys: set[str] = set()
-    for r in rows:
-        keys.update(r)
-    fixed = [k for k in ROW_FIELDS if k in keys] if keys else list(ROW_FIELDS)
-    groups = []
-    for prefix in ("param.", "pass.", "margin.", "metric."):
-        groups += sorted(k for k in keys if k.startswith(prefix))
-    rest = sorted(keys - set(fixed) - set(groups))
-    return fixed + groups + rest
-
-
-def load_cases(out_dir: str | Path) -> list[dict]:
-    """The finished rows of a campaign folder, sorted by case."""
-    rows, _ = CampaignStore(out_dir).read_rows()
-    return [rows[k] for k in sorted(rows)]
-
-
-# ---------------------------------------------------------------------------------------
-# executors
-class _Progress:
-    def __init__(self, total: int, already: int, enabled: bool):
-        from .progress import ProgressBar
-        self.total, self.already = total, already
-        self.n = already
-        self.passed = 0
-        self.failed = 0
-        self.errors = 0
-        self.t0 = time.perf_counter()
-        self.bar = ProgressBar(total, start=already, unit="cases", enabled=enabled) if total > already else None
-
-    def count(self, row: dict) -> None:
-        self.n += 1
-        if row["status"] == "passed":
-            self.passed += 1
-        elif row["status"] == "failed":
-            self.failed += 1
-        else:
-            self.errors += 1
-
-    def rate_per_min(self) -> float:
-        el = time.perf_counter() - self.t0
-        return (self.n - self.already) / el * 60.0 if el > 0 else 0.0
-
-    def show(self, running: int, force: bool = False) -> None:
-        if self.bar is None:
-            return
-        done_here = self.passed + self.failed + self.errors
-        rate = 100.0 * self.passed / done_here if done_here else float("nan")
-        self.bar.update(self.n, f"{running} in flight  pass {rate:.1f}%  {self.failed} failed  {self.errors} errors  "
-                                f"{self.rate_per_min():.2f} cases/min", force=force)
-
-    def close(self, message: str = "") -> None:
-        if self.bar is not None:
-            self.bar.close(message)
-        elif message:
-            print(message, file=sys.stderr)
-
-
-def _run_local(tasks: list[CaseTask], workers: int, max_cases_per_worker: int,
-               handle: Callable[[dict], None], progress: _Progress) -> bool:
-    """Run ``tasks`` in a spawn process pool; True if interrupted (Ctrl-C)."""
-    ctx = multiprocessing.get_context("spawn")
-    pending = deque(tasks)
-    strikes: Counter[int] = Counter()
-    interrupted = False
-    while pending and not interrupted:
-        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                                 max_tasks_per_child=max_cases_per_worker)
-        inflight: dict = {}
-        abandon = False
-        try:
-            broken = False
-            while (pending and not broken and not interrupted) or inflight:
-                while pending and not broken and not interrupted and len(inflight) < workers + 1:
-                    t = pending.popleft()
-                    inflight[ex.submit(run_case, t)] = t
-                done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
-                for f in done:
-                    t = inflight.pop(f)
-                    if f.cancelled():
-                        continue
-                    exc = f.exception()
-                    if exc is None:
-                        handle(f.result())
-                    elif isinstance(exc, BrokenProcessPool):
-                        broken = True
-                        strikes[t.case.case_id] += 1
-                        if strikes[t.case.case_id] >= 2:
-                            handle(_error_outcome(t.case, "the worker process died twice while running this case "
-                                                          f"({exc}); a crash inside an FMU?"))
-                        else:
-                            pending.appendleft(t)
-                    elif isinstance(exc, CaseInterrupted):
-                        interrupted = True  # a worker saw Ctrl-C (the parent may not): stop the campaign
-                        for g in inflight:
-                            g.cancel()  # the cases not started yet
-                    else:
-                        handle(_error_outcome(t.case, f"{type(exc).__name__}: {exc}"))
-                progress.show(len(inflight))
-        except KeyboardInterrupt:
-            interrupted = True
-            for f in inflight:
-                f.cancel()
-            running = [f for f in inflight if not f.cancelled()]
-            if running:
-                print(f"\ninterrupted: stopping the {len(running)} case(s) in flight (Ctrl-C again to abandon them)",
-                      file=sys.stderr, flush=True)
-            try:
-                for f in running:
-                    try:
-                        outcome = f.result()
-                    except (CaseInterrupted, BrokenProcessPool):
-                        continue
-                    except Exception:
-                        continue
-                    handle(outcome)  # it finished before the interrupt reached it: a valid result
-            except KeyboardInterrupt:
-                abandon = True
-        finally:
-            ex.shutdown(wait=not abandon, cancel_futures=True)
-    return interrupted
-
-
-def _run_dask(tasks: list[CaseTask], address: str, handle: Callable[[dict], None], progress: _Progress) -> bool:
-    """Run ``tasks`` on a Dask distributed cluster; True if interrupted (Ctrl-C)."""
-    try:
-        from distributed import Client, as_completed
-    except ImportError as exc:  # pragma: no cover - dask[distributed] is a dependency
-        raise CampaignError(f"--scheduler needs dask[distributed] ({exc})") from None
-    try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as exc:
-        raise CampaignError(f"--scheduler {address}: cannot connect to a Dask scheduler ({exc})") from None
-    futures: dict = {}
-    try:
-        threads = client.nthreads()
-        if not threads:
-            raise CampaignError(f"--scheduler {address}: the cluster has no worker")
-        many = {w: n for w, n in threads.items() if n != 1}
-        if many:
-            raise CampaignError(f"--scheduler {address}: workers {many} run more than one thread; each must run one "
-                                "(dask worker --nthreads 1): pythonfmu FMUs share one interpreter per process")
-        import uuid
-        tag = uuid.uuid4().hex[:8]
-        for t in tasks:
-            futures[client.submit(run_case, t, pure=False, key=f"hsv-case-{tag}-{t.case.case_id:05d}")] = t
-        for f in as_completed(list(futures)):
-            t = futures.pop(f)
-            try:
-                outcome = f.result()
-            except CaseInterrupted:
-                continue
-            except Exception as exc:  # KilledWorker (a crash inside an FMU?), a lost connection ...
-                outcome = _error_outcome(t.case, f"{type(exc).__name__}: {exc}")
-            handle(outcome)
-            progress.show(len(futures))
-        return False
-    except KeyboardInterrupt:
-        client.cancel(list(futures))
-        return True
-    finally:
-        client.close()
-
-
-# ---------------------------------------------------------------------------------------
-# the composition
-class _sigint_deferred:
-    """Hold a SIGINT (Ctrl-C) that arrives inside the block and raise it at the block's end
-    (main thread only; elsewhere a no-op)."""
-
-    def __enter__(self):
-        import threading
-        self.active = threading.current_thread() is threading.main_thread()
-        self.seen = False
-        if self.active:
-            self.previous = signal.signal(signal.SIGINT, self._hold)
-        return self
-
-    def _hold(self, signum, frame):
-        self.seen = True
-
-    def __exit__(self, *exc):
-        if self.active:
-            signal.signal(signal.SIGINT, self.previous)
-            if self.seen and exc[0] is None and self.previous not in (signal.SIG_IGN, None):
-                raise KeyboardInterrupt
-        return False
+from .campaign_criteria import CriterionOutcome, compact_history, evaluate_criteria, history_grid, run_metrics
+from .campaign_executor import (CaseInterrupted, CaseTask, CampaignProgress, run_case, run_dask, run_local,
+                                sigint_deferred)
+from .campaign_plan import PLAN_FORMAT, CampaignError, CasePlan, Plan, case_scenario, sample_plan, \
+    scenario_fingerprint_model
+from .campaign_plots import plot_campaign
+from .campaign_schema import campaign_fmu_problems
+from .campaign_store import (CAMPAIGN_DIRS, CAMPAIGN_FILES, ROW_FIELDS, VOLATILE_FIELDS, CampaignStore, case_name,
+                             json_row, jsonable, load_cases, table_columns)
+from .composition import component_fmus, fmu_paths
+from .scenario import Scenario, ScenarioError, check_against_fmus, load_scenario, variable_table
+from .scenario_toml import document_to_toml, scenario_to_toml
+
+#: the names of the campaign's parts, importable from here as before the split
+__all__ = ["CAMPAIGN_DIRS", "CAMPAIGN_FILES", "PLAN_FORMAT", "ROW_FIELDS", "VOLATILE_FIELDS", "CampaignError",
+           "CampaignResult", "CampaignStore", "CasePlan", "CaseInterrupted", "CaseTask", "CriterionOutcome", "Plan",
+           "case_name", "case_scenario", "compact_history", "document_to_toml", "evaluate_criteria", "history_grid",
+           "json_row", "load_cases", "prepare", "run_campaign", "run_case", "run_metrics", "sample_plan",
+           "scenario_fingerprint_model", "scenario_to_toml", "summarize", "table_columns"]
 
 
 @dataclass
@@ -917,19 +137,14 @@ class CampaignResult:
     summary: dict = field(default_factory=dict)
 
 
-def _fmu_tables(sc: Scenario, fmu_dir: Path | None) -> tuple[dict, dict, dict[str, str], Path | None]:
-    """Build the FMUs (parent, once); their variable tables, ranges and source hashes."""
-    from fmpy import read_model_description
-
-    from .run import _fmu_paths
-    from .scenario import variable_table
-    paths = _fmu_paths(sc, fmu_dir)
+def _fmu_tables(sc: Scenario, source: str, fmu_dir: Path | None) -> tuple[dict, dict, dict[str, str], Path | None]:
+    """Build the FMUs (parent, once; :func:`orchestration.composition.component_fmus`, as a run
+    does); their variable tables, ranges and source hashes."""
+    paths = fmu_paths(sc, fmu_dir)
+    fmus = component_fmus(sc, source, fmu_dir)
     variables, ranges, hashes = {}, {}, {}
     for name, comp in sc.components.items():
-        path = Path(paths.get(comp.fmu) or comp.fmu)
-        if not path.is_file():
-            raise ScenarioError("campaign", [f"components.{name}.fmu={comp.fmu!r}: no such file"])
-        md = read_model_description(str(path))
+        path, md = fmus[name]
         variables[name] = variable_table(md)  # (causality, type, variability, feedthrough)
         ranges[name] = {v.name: (float(v.min) if v.min is not None else None,
                                  float(v.max) if v.max is not None else None)
@@ -991,11 +206,10 @@ def prepare(path: str | Path, n_cases: int | None = None, fmu_dir: Path | None =
     CampaignError
         No ``[campaign]`` section, or a case scenario that does not round-trip.
     """
-    from .scenario import check_against_fmus
     sc, digest = load_scenario(path)
     if sc.campaign is None:
         raise CampaignError(f"{path}: no [campaign] section (see orchestration/campaign_schema.py)")
-    variables, ranges, hashes, fdir = _fmu_tables(sc, fmu_dir)
+    variables, ranges, hashes, fdir = _fmu_tables(sc, str(path), fmu_dir)
     probs = campaign_fmu_problems(sc, variables, ranges)
     if probs:
         raise ScenarioError(str(path), probs)
@@ -1003,7 +217,6 @@ def prepare(path: str | Path, n_cases: int | None = None, fmu_dir: Path | None =
     extra, hist = _needed_columns(sc, variables)
     first = case_scenario(sc, plan.cases[0], extra)
     check_against_fmus(first, variables, f"{path} (case 0 of the campaign)")
-    import tomllib
     back = Scenario.model_validate(tomllib.loads(scenario_to_toml(first)))
     if back != first:
         raise CampaignError(f"{path}: the case scenario does not survive writing and reading back (a bug)")
@@ -1096,7 +309,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, workers: int | None =
     tasks = [CaseTask(c, sc, str(path), str(fdir) if fdir else None, extra, hist) for c in todo]
     n_total = len(plan.cases)
     done_before = sum(1 for cid in rows if cid in planned)
-    prog = _Progress(n_total, done_before, progress)
+    prog = CampaignProgress(n_total, done_before, progress)
     n_workers = max(1, int(workers or min(os.cpu_count() or 1, max(1, len(tasks)))))
     if progress:
         where = f"Dask scheduler {scheduler}" if scheduler else f"{n_workers} local worker(s)"
@@ -1104,7 +317,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, workers: int | None =
               f"{where}; results in {out_dir}", file=sys.stderr, flush=True)
 
     def handle(outcome: dict) -> None:
-        with _sigint_deferred():  # a Ctrl-C never tears a row: it is raised after the writes
+        with sigint_deferred():  # a Ctrl-C never tears a row: it is raised after the writes
             row = store.record(outcome)
             rows[int(row["case_id"])] = row
             store.write_csv({k: v for k, v in rows.items() if k in planned})
@@ -1113,9 +326,9 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, workers: int | None =
     interrupted = False
     if tasks:
         if scheduler:
-            interrupted = _run_dask(tasks, scheduler, handle, prog)
+            interrupted = run_dask(tasks, scheduler, handle, prog)
         else:
-            interrupted = _run_local(tasks, n_workers, sc.campaign.max_cases_per_worker, handle, prog)
+            interrupted = run_local(tasks, n_workers, sc.campaign.max_cases_per_worker, handle, prog)
     ran_now = prog.n - done_before
     mine = [rows[k] for k in sorted(rows) if k in planned]
     store.write_csv({r["case_id"]: r for r in mine})
@@ -1125,7 +338,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, workers: int | None =
                     "seed": plan.seed, "scheduler": scheduler, "workers": None if scheduler else n_workers,
                     "ran_now": ran_now,
                     "wall_time_s_now": wall, "cases_per_min_now": prog.rate_per_min()})
-    (store.dir / "summary.json").write_text(jsonio.dumps(summary, indent=1, default=_jsonable))
+    (store.dir / "summary.json").write_text(jsonio.dumps(summary, indent=1, default=jsonable))
     stopped = interrupted or (max_new_cases is not None and len(mine) < n_total)
     if stopped:
         prog.close(f"campaign interrupted: {len(mine)} of {n_total} cases finished and kept in {out_dir}/cases.jsonl; "
@@ -1133,7 +346,6 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, workers: int | None =
     else:
         prog.close()
         if plots and mine:
-            from .campaign_plots import plot_campaign
             plot_campaign(store.dir)
     return CampaignResult(store.dir, n_total, len(mine), summary["passed"], summary["failed"], summary["errors"],
                           stopped, ran_now, wall, prog.rate_per_min(), summary)

@@ -15,11 +15,14 @@ SI columns are shown in thesis units by their suffix (``_rad`` -> deg, ``_rad_s`
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from hsv_components.units import DEG, FT
+
+from .campaign_store import case_name, load_cases
 
 #: SI suffix -> (divide by, thesis unit)
 _THESIS = (("_rad_s", DEG, "deg/s"), ("_rad", DEG, "deg"), ("_m_s", FT, "ft/s"), ("_m", FT, "ft"),
@@ -51,7 +54,6 @@ def _label(column: str) -> str:
 
 def load_histories(out_dir: Path, case_ids: list[int]) -> tuple[np.ndarray, dict[str, np.ndarray], list[int]]:
     """(time grid, column -> (cases x times) array, the case ids found) of the compact histories."""
-    from .campaign import case_name
     grid, stacks, found = None, {}, []
     for cid in case_ids:
         p = out_dir / "histories" / f"{case_name(cid)}.npz"
@@ -82,7 +84,6 @@ def percentile_bands(out_dir: Path, rows: list[dict], path: Path) -> Path | None
     failing = [i for i, cid in enumerate(found) if status.get(cid) != "passed"]
     cols = list(stacks)
     fig, axs = plt.subplots(len(cols), 1, figsize=(11, 2.4 * len(cols) + 0.6), sharex=True, squeeze=False)
-    import warnings
     for ax, c in zip(axs[:, 0], cols):
         factor, unit, _ = thesis_units(c.split(".", 1)[-1])
         y = stacks[c] / factor
@@ -200,7 +201,6 @@ def pass_rate_vs_parameters(rows: list[dict], path: Path) -> Path | None:
 
 def plot_campaign(out_dir: str | Path, plots_dir: str | Path | None = None) -> list[Path]:
     """Every campaign plot of a campaign folder (default into ``out_dir/plots``)."""
-    from .campaign import load_cases
     out_dir = Path(out_dir)
     rows = load_cases(out_dir)
     dest = Path(plots_dir) if plots_dir is not None else out_dir / "plots"

@@ -67,18 +67,13 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from .scenario_units import VALUE_UNITS, si_parameter_name, unit_suffix
+
 _REF = r"^[A-Za-z_]\w*\.\w+$"
 _NAME = r"^[A-Za-z_]\w*$"
 #: the noise-seed parameter of the sensor FMU, set per case when ``noise_seeds`` is on
 NOISE_SEED_PARAMETER = "noise_seed"
 SENSOR_FMU = "sensor"
-
-
-def _value_units():
-    """The event-value unit table of :mod:`orchestration.scenario` (imported late: that module
-    imports this one)."""
-    from .scenario import _VALUE_UNITS
-    return _VALUE_UNITS
 
 
 def _finite(name: str, v: float | None) -> None:
@@ -135,7 +130,6 @@ class Dispersion(_Strict):
 
         ``init_altitude_ft`` -> (``init_altitude_m``, 0.3048); the rule of
         :meth:`orchestration.scenario.Component.si_parameters`."""
-        from .scenario import si_parameter_name
         return si_parameter_name(self.parameter.split(".", 1)[1])
 
     @property
@@ -163,13 +157,13 @@ class _UnitMixin:
     def factor(self) -> float:
         if self.unit == "si":
             return 1.0
-        return _value_units()[self.unit][1]
+        return VALUE_UNITS[self.unit][1]
 
     def unit_suffix(self) -> str | None:
         """The SI suffix the variable must carry for ``unit`` (None: any)."""
         if self.unit == "si":
             return None
-        return _value_units()[self.unit][0]
+        return VALUE_UNITS[self.unit][0]
 
 
 class BandCriterion(_UnitMixin, _Criterion):
@@ -322,7 +316,6 @@ def campaign_fmu_problems(sc, variables: dict[str, dict[str, tuple[str, str]]],
     out: list[str] = []
     if camp is None:
         return out
-    from .scenario import unit_suffix
     ranges = ranges or {}
 
     def look(ref: str):

@@ -358,7 +358,7 @@ def cmd_run(args) -> int:
 
 def cmd_validate(args) -> int:
     from pathlib import Path
-    from orchestration.run import validate_scenario
+    from orchestration.composition import validate_scenario
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
     sc, digest = validate_scenario(args.scenario, fmu_dir, schema_only=args.schema_only)
     if sc.campaign is not None and not args.schema_only:  # dispersions and criteria against the FMUs

@@ -75,3 +75,22 @@ def limits_lines(summary: Mapping[str, Any]) -> list[str]:
         for msg in s["not_reached"]:
             lines.append(f"{c}: command not reached at the end: {msg}")
     return lines
+
+
+def scenario_limits(columns: Mapping[str, np.ndarray], sc) -> dict[str, Any]:
+    """:func:`limits_summary` of a run's columns for the scenario's limit-aware controllers
+    (its components with ``fmu = "imc_controller"``).
+
+    Parameters
+    ----------
+    columns : mapping
+        The run's columns by name (``time_s`` and ``instance.variable``).
+    sc : orchestration.scenario.Scenario
+        The scenario that was run.
+
+    Returns
+    -------
+    dict
+        The report of :func:`limits_summary`.
+    """
+    return limits_summary(columns, [n for n, c in sc.components.items() if c.fmu == "imc_controller"])

@@ -52,29 +52,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from hsv_components.units import DEG, FT
 
-from .campaign_schema import CampaignSpec  # (it imports this module only inside functions)
+from .campaign_schema import CampaignSpec
+from .scenario_units import VALUE_UNITS, si_parameter_name, unit_suffix
 from .step_control import TICK_S, default_monitored
 
 BUILTIN_FMUS = ("plant", "cdm_plant", "actuator", "imc_controller", "lqr_controller",
                 "zero_dynamics_controller", "sensor")
-_UNIT_KEY_SUFFIXES = (("_ft_s", "_m_s", FT), ("_ft", "_m", FT), ("_deg_s2", "_rad_s2", DEG),
-                      ("_deg_s", "_rad_s", DEG), ("_deg", "_rad", DEG))
-_VALUE_UNITS = {"deg": ("_rad", DEG), "deg/s": ("_rad_s", DEG), "ft": ("_m", FT), "ft/s": ("_m_s", FT)}
-#: SI unit suffixes recognized in variable names (longest first); used to match connections
-UNIT_SUFFIXES = ("_rad_sec", "_rad_s2", "_rad_s", "_rad", "_m_s2", "_m_s", "_m2_m", "_m", "_N_m_m", "_N_m", "_Pa", "_K",
-                 "_kg_s_m", "_kg_m", "_kg", "_s")
-
-
-def si_parameter_name(name: str) -> tuple[str, float]:
-    """(the SI name a parameter key stands for, the factor from its unit to SI):
-    ``init_altitude_ft`` -> (``init_altitude_m``, 0.3048); a name without a thesis-unit
-    suffix -> (itself, 1.0)."""
-    for suf, si, factor in _UNIT_KEY_SUFFIXES:
-        if name.endswith(suf):
-            return name[: -len(suf)] + si, factor
-    return name, 1.0
-
-
 #: bounds of what a scenario may ask for, refused at validation with the estimate (a run that
 #: would fill the memory or the disk, or never end, is a mistake in the file):
 #: output rows ``floor((stop - start) / interval_s) + 1``
@@ -200,7 +183,7 @@ class Event(_Strict):
     def si_value(self) -> float:
         if self.unit == "si":
             return self.value
-        suffix, factor = _VALUE_UNITS[self.unit]
+        suffix, factor = VALUE_UNITS[self.unit]
         return self.value * factor
 
 
@@ -502,14 +485,6 @@ def load_scenario(path: str | Path) -> tuple[Scenario, str]:
     return sc, digest
 
 
-def unit_suffix(name: str) -> str:
-    """The SI unit suffix of a variable name ('' for a dimensionless one)."""
-    for s in UNIT_SUFFIXES:
-        if name.endswith(s):
-            return s
-    return ""
-
-
 class VarInfo(NamedTuple):
     """What the checks need of one FMU variable (from its model description)."""
 
@@ -633,7 +608,7 @@ def check_against_fmus(sc: Scenario, variables: dict[str, dict[str, tuple]], sou
             probs.append(f"events[{i}].variable={e.variable!r} is a {v.type}; allowed: a Real or Integer variable "
                          f"(set a {v.type} parameter in components.{e.variable.split('.', 1)[0]}.parameters)")
         if e.unit != "si":
-            want = _VALUE_UNITS[e.unit][0]
+            want = VALUE_UNITS[e.unit][0]
             if unit_suffix(e.variable) != want:
                 probs.append(f"events[{i}]: unit={e.unit!r} converts to {want!r} but {e.variable!r} has "
                              f"{unit_suffix(e.variable) or 'no unit'}")

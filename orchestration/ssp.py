@@ -17,7 +17,7 @@
 
 What SSP cannot say, and what the export does instead:
 
-* **Initial links** (:data:`orchestration.run.DEFAULT_INITIAL_LINKS`: the plant's
+* **Initial links** (:data:`orchestration.composition.DEFAULT_INITIAL_LINKS`: the plant's
   ``trim_elevator_rad``/``trim_fuel_air_ratio`` outputs -> the actuator's
   ``init_elevator_rad``/``init_fuel_air_ratio`` parameters, so a run starts on the trim).  An
   SSP connection joins an output to an input during the run; it cannot feed an output computed
@@ -28,7 +28,7 @@ What SSP cannot say, and what the export does instead:
   the values into the actuator's parameter set (``description`` says where they come from).
   With ``init_mode = 1`` the plant's "trim" is its input at initialization: the start value of
   ``elevator_rad``/``fuel_air_ratio`` (or a start-time event on it).  A link whose target the
-  scenario sets explicitly is not applied (as in :func:`orchestration.run.initialize`).
+  scenario sets explicitly is not applied (as in :func:`orchestration.composition.initialize`).
 * **Events after the start time**, and ``ramp`` events, have no SSP form: they are left out and
   listed in the annotation (:attr:`SspContent.dropped_events`; ``hsv-cosim export-ssp`` prints
   them).
@@ -103,8 +103,8 @@ class SspContent:
 # ---------------------------------------------------------------------------------------
 def _fmus(sc: Scenario, source: str, fmu_dir: Path | None) -> dict[str, Path]:
     """component name -> FMU file (built-in FMUs built or taken from the cache)."""
-    from .run import _fmu_paths
-    built = _fmu_paths(sc, fmu_dir)
+    from .composition import fmu_paths
+    built = fmu_paths(sc, fmu_dir)
     base = Path(source).resolve().parent
     out: dict[str, Path] = {}
     problems = []
@@ -200,7 +200,7 @@ def ssp_content(scenario_path: str | Path, fmu_dir: str | Path | None = None,
     """Everything :func:`export_ssp` writes, without writing it (see the module docstring)."""
     from fmpy import read_model_description
 
-    from .run import DEFAULT_INITIAL_LINKS
+    from .composition import DEFAULT_INITIAL_LINKS
 
     source = str(scenario_path)
     sc, digest = load_scenario(scenario_path)

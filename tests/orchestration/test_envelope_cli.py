@@ -12,7 +12,7 @@ from hsv_components import cdm_fit
 from hsv_components.envelope import load_envelope, mach_limits
 from hsv_components.units import FT
 from orchestration import cli
-from orchestration.run import initial_condition_problems
+from orchestration.composition import initial_condition_problems
 from orchestration.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -56,10 +56,10 @@ def test_a_wrong_override_is_refused_by_its_name(tmp_path):
 
 
 def test_load_campaign_reads_rows_with_null_as_nan(tmp_path):
-    from orchestration.campaign import _json_row
+    from orchestration.campaign_store import json_row
     rows = [{"case_id": 1, "status": "passed", "passed": True, "end_time_s": 10.0, "param.k": 0.5},
             {"case_id": 0, "status": "error", "passed": False, "end_time_s": math.nan, "param.k": 0.7}]
-    (tmp_path / "cases.jsonl").write_text("".join(_json_row(r) + "\n" for r in rows))
+    (tmp_path / "cases.jsonl").write_text("".join(json_row(r) + "\n" for r in rows))
     assert "NaN" not in (tmp_path / "cases.jsonl").read_text()  # strict JSON
     (tmp_path / "summary.json").write_text(json.dumps({"cases_done": 2}))
     camp = api.load_campaign(tmp_path)

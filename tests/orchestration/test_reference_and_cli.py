@@ -13,7 +13,7 @@ from hsv_components.units import DEG
 from orchestration import cli
 from orchestration.plots import run_series
 from orchestration.results import compare_runs, comparison_table, load_results
-from orchestration.run import reference_setup
+from orchestration.scenario_reference import reference_setup
 from orchestration.scenario import ScenarioError, load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]

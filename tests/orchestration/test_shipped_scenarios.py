@@ -39,7 +39,7 @@ def _with_default_master(path: Path, tmp_path: Path) -> Path:
     1800 s then falls in it)."""
     import tomllib
 
-    from orchestration.campaign import scenario_to_toml
+    from orchestration.scenario_toml import scenario_to_toml
     from orchestration.scenario import MasterSettings, Scenario
     d = tomllib.loads(path.read_text())
     d.pop("master", None)
@@ -70,7 +70,8 @@ def test_the_default_master_runs_the_scenario(path, tmp_path, hsv_fmu_dir):
     commands and the sensor's measurements jump at events and noise samples; the actuators'
     positions follow them), so no event drives the step to h_min."""
     from orchestration.results import load_results
-    from orchestration.run import run_scenario, validate_scenario
+    from orchestration.composition import validate_scenario
+    from orchestration.run import run_scenario
     sc_path = _with_default_master(path, tmp_path)
     sc, _ = validate_scenario(sc_path, hsv_fmu_dir)
     res = run_scenario(sc_path, tmp_path / "out", fmu_dir=hsv_fmu_dir, progress=False)
