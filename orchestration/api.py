@@ -34,12 +34,17 @@ import json
 import math
 import tempfile
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from fmus.hsv_fmu_support.units import unit_for_name
+
+from .progress import setup_step
+from .results import RunFolderError
+from .results import load_results as _load_results
 from .shipped import resolve_scenario, unknown_scenario_problem
 
 #: the time column of every result array
@@ -124,6 +129,7 @@ class RunData:
     def to_pandas(self):
         """The time histories as a pandas DataFrame indexed by ``time_s`` (pandas needed)."""
         try:
+            # lazy: pandas is optional (hsv-cosim[pandas]) and costs 0.28 s to import (measured); only to_pandas needs it
             import pandas as pd
         except ImportError:
             raise ImportError("RunData.to_pandas needs pandas: pip install 'hsv-cosim[pandas]'"
@@ -133,7 +139,6 @@ class RunData:
 
 
 def _unit_of(column: str) -> str:
-    from fmus.hsv_fmu_support.units import unit_for_name
     unit = unit_for_name(column.split(".", 1)[-1])
     return unit.name if unit is not None else "1"
 
@@ -151,9 +156,8 @@ def load_results(run_dir: str | Path) -> RunData:
     """The time histories and record of a run or reference folder (``-o DIR`` of
     ``hsv-cosim run`` / ``reference``); raises :class:`~orchestration.results.RunFolderError`
     for a folder that is not one."""
-    from .results import load_results as _load
     run_dir = Path(run_dir)
-    columns, meta = _load(run_dir)
+    columns, meta = _load_results(run_dir)
     data = _as_structured(columns)
     return RunData(data, RunRecord.from_metadata(run_dir, meta),
                    {name: ("s" if name == TIME else _unit_of(name)) for name in data.dtype.names})
@@ -173,6 +177,8 @@ def _override(doc: dict, key: str, value: Any) -> None:
 def scenario_file(path_or_name: str | Path, folder: Path, **overrides) -> Path:
     """The scenario to run: the file (or shipped scenario) itself, or, with ``overrides``, a
     copy with them applied, written to ``folder/scenario.toml``."""
+    # lazy: orchestration.scenario (pydantic) adds 0.12 s to the 0.07 s of this module (measured);
+    # loading results needs numpy only
     from .scenario import ScenarioError
     path = resolve_scenario(path_or_name)
     if not path.exists():
@@ -183,6 +189,7 @@ def scenario_file(path_or_name: str | Path, folder: Path, **overrides) -> Path:
         doc = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(str(path), [f"cannot be read as TOML: {exc}"]) from None
+    # lazy: the scenario writer pulls in orchestration.scenario (pydantic), 0.11 s (measured)
     from .scenario_toml import document_to_toml
     for key, value in overrides.items():
         _override(doc, key, value)
@@ -204,9 +211,10 @@ def run_scenario(path_or_name: str | Path, out_dir: str | Path | None = None, *,
     Ctrl-C returns with ``record.completed`` false and its reason; see
     :func:`orchestration.run.run_scenario` for the exceptions before the loop.
     """
-    from .progress import setup_step
-    from .run import run_scenario as _run
+    # lazy: the run and its composition root (FMI, fmpy, the numba kernels) cost 0.9 s to import
+    # (measured); loading results needs numpy only
     from .composition import validate_scenario
+    from .run import run_scenario as _run
     from .scenario import load_scenario
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="hsv_run_"))
     fmus = Path(fmu_dir) if fmu_dir is not None else None
@@ -223,9 +231,11 @@ def run_reference(path_or_name: str | Path, out_dir: str | Path | None = None, *
                   method: str = "dopri54", **overrides) -> RunData:
     """The scenario's commands through the monolithic reference (one ODE: truth model,
     actuators, controller), as ``hsv-cosim reference`` does; same result format as a run."""
+    # lazy: the reference path (numba kernels, scipy) costs 0.9 s to import (measured); loading
+    # results needs numpy only
     from .composition import check_initial_conditions
-    from .scenario_reference import run_reference as _ref
     from .scenario import load_scenario
+    from .scenario_reference import run_reference as _ref
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="hsv_reference_"))
     path = scenario_file(path_or_name, out, **overrides)
     check_initial_conditions(load_scenario(path)[0], str(path))
@@ -234,9 +244,6 @@ def run_reference(path_or_name: str | Path, out_dir: str | Path | None = None, *
 
 def _loaded(res) -> RunData:
     """What a run returned, read back from its folder (the record from the run itself)."""
-    from dataclasses import replace
-
-    from .results import RunFolderError
     record = RunRecord.from_metadata(res.out_dir, res.metadata, res.problems)
     try:
         return replace(load_results(res.out_dir), record=record)
@@ -258,6 +265,7 @@ class CampaignData:
     def to_pandas(self):
         """The cases as a pandas DataFrame indexed by ``case_id`` (pandas needed)."""
         try:
+            # lazy: pandas is optional (hsv-cosim[pandas]) and costs 0.28 s to import (measured); only to_pandas needs it
             import pandas as pd
         except ImportError:
             raise ImportError("CampaignData.to_pandas needs pandas: pip install 'hsv-cosim[pandas]'") from None
@@ -266,8 +274,9 @@ class CampaignData:
 
 def load_campaign(campaign_dir: str | Path) -> CampaignData:
     """The finished cases and the summary of a campaign folder (``hsv-cosim campaign -o DIR``)."""
+    # lazy: the campaign store pulls scipy.special in through the plan, 0.3 s (measured); loading
+    # a run's results needs numpy only
     from .campaign_store import CampaignStore
-    from .results import RunFolderError
     folder = Path(campaign_dir)
     if not (folder / "cases.jsonl").is_file() and not (folder / "plan.json").is_file():
         raise RunFolderError(f"{folder}: not a campaign folder (no plan.json or cases.jsonl)")

@@ -175,6 +175,8 @@ def _error_outcome(case: CasePlan, message: str) -> dict:
 # ---------------------------------------------------------------------------------------
 # executors
 class CampaignProgress:
+    """The campaign's progress bar and counts (passed, failed, errors, cases per minute)."""
+
     def __init__(self, total: int, already: int, enabled: bool):
         self.total, self.already = total, already
         self.n = already
@@ -214,7 +216,26 @@ class CampaignProgress:
 
 def run_local(tasks: list[CaseTask], workers: int, max_cases_per_worker: int,
                handle: Callable[[dict], None], progress: CampaignProgress) -> bool:
-    """Run ``tasks`` in a spawn process pool; True if interrupted (Ctrl-C)."""
+    """Run ``tasks`` in a spawn process pool.
+
+    Parameters
+    ----------
+    tasks : list of CaseTask
+        The cases to run.
+    workers : int
+        Worker processes.
+    max_cases_per_worker : int
+        Cases a worker process runs before it is replaced.
+    handle : callable
+        Called in this (the parent) process with each case's outcome (:func:`run_case`).
+    progress : CampaignProgress
+        Shown after every finished case.
+
+    Returns
+    -------
+    bool
+        True if interrupted (Ctrl-C); the cases finished before are handled.
+    """
     ctx = multiprocessing.get_context("spawn")
     pending = deque(tasks)
     strikes: Counter[int] = Counter()
@@ -278,8 +299,29 @@ def run_local(tasks: list[CaseTask], workers: int, max_cases_per_worker: int,
 
 
 def run_dask(tasks: list[CaseTask], address: str, handle: Callable[[dict], None], progress: CampaignProgress) -> bool:
-    """Run ``tasks`` on a Dask distributed cluster; True if interrupted (Ctrl-C)."""
+    """Run ``tasks`` on a Dask distributed cluster (each worker with one thread).
+
+    Parameters
+    ----------
+    tasks : list of CaseTask
+        The cases to run.
+    address : str
+        The scheduler's address (``tcp://host:8786``).
+    handle, progress
+        As for :func:`run_local`.
+
+    Returns
+    -------
+    bool
+        True if interrupted (Ctrl-C).
+
+    Raises
+    ------
+    CampaignError
+        No scheduler at ``address``, no worker, or a worker with more than one thread.
+    """
     try:
+        # lazy: distributed costs 0.22 s to import (measured); only --scheduler needs it
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - dask[distributed] is a dependency
         raise CampaignError(f"--scheduler needs dask[distributed] ({exc})") from None

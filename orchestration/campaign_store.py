@@ -30,17 +30,19 @@ VOLATILE_FIELDS = ("wall_time_s", "worker", "started_at", "finished_at")
 # ---------------------------------------------------------------------------------------
 # the campaign folder
 def case_name(case_id: int) -> str:
+    """The name of a case's files and folder (``case_0007``)."""
     return f"case_{case_id:04d}"
 
 
 def jsonable(v):
+    """``default`` of :func:`json.dumps` for numpy scalars (their Python value)."""
     if isinstance(v, (np.floating, np.integer, np.bool_)):
         return v.item()
     raise TypeError(f"not JSON: {type(v).__name__}")
 
 
 def json_row(row: dict) -> str:
-    # strict JSON: a non-finite value is null (read back as NaN, _row_from_json)
+    """A case row as one line of strict JSON (a non-finite value is null, read back as NaN)."""
     return jsonio.dumps(row, default=jsonable)
 
 

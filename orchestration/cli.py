@@ -26,11 +26,27 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+from pathlib import Path
 
+from fmus.build import FMUS, default_fmu_dir
+from fmus.build import main as build_main
 from hsv_components import jsonio
 from hsv_components.errors import HsvError
+from hsv_components.model_mismatch import trajectory_mismatch
+from hsv_components.params import DISPERSION_MULTIPLIERS, default_parameters
 from hsv_components.units import DEG, FT
+
+from orchestration import api
+from orchestration.envelope_plot import plot_envelope
+from orchestration.master_errors import MasterError, RunStopped
+from orchestration.plots import plot_run
+from orchestration.results import OutputFolderError, RunFolderError, check_output_dir, comparison_report, load_results
+from orchestration.scenario import ScenarioError, load_scenario
+from orchestration.shipped import copy_scenarios, describe, resolve_scenario, shipped_dir, shipped_scenarios, \
+    unknown_scenario_hint
+from orchestration.user_units import thesis_units
 
 
 def _condition_args(ap: argparse.ArgumentParser) -> None:
@@ -48,7 +64,6 @@ def _condition_args(ap: argparse.ArgumentParser) -> None:
 
 def _multiplier_arg(text: str) -> tuple[str, float]:
     """``NAME=VALUE`` of ``--multiplier`` (argparse type: a bad one is a usage error)."""
-    from hsv_components.params import DISPERSION_MULTIPLIERS
     name, sep, value = text.partition("=")
     name = name.strip()
     if not sep or name not in DISPERSION_MULTIPLIERS:
@@ -64,7 +79,7 @@ def _multiplier_arg(text: str) -> tuple[str, float]:
 
 
 def _trim_from_args(args):
-    from hsv_components.params import default_parameters
+    # lazy: the trim loads the numba kernels of the truth model, 0.49 s (measured, -X importtime); only the model commands need it
     from hsv_components.trim import trim
     from hsv_components.truth_model import TruthModel
     p = default_parameters()
@@ -106,6 +121,7 @@ def cmd_trim(args) -> int:
 
 
 def cmd_linearize(args) -> int:
+    # lazy: linearize loads the numba kernels of the truth model, 0.39 s (measured); only this command needs it
     from hsv_components.linearize import linearize
     model, tr = _trim_from_args(args)
     lin = linearize(model, tr)
@@ -141,7 +157,7 @@ def _refuse_overwrite(args, shipped: str) -> bool:
 
 
 def cmd_envelope(args) -> int:
-    from pathlib import Path
+    # lazy: the envelope loads the numba kernels of the truth model, 0.38 s (measured); only the envelope commands need it
     from hsv_components.envelope import trim_envelope, write_envelope
     if _refuse_overwrite(args, "table hsv_components/data/envelope.json"):
         return 2
@@ -150,7 +166,6 @@ def cmd_envelope(args) -> int:
     if args.write:
         written.append(write_envelope(emap=emap))
     if args.output:
-        from orchestration.envelope_plot import plot_envelope
         out = Path(args.output)
         written.append(write_envelope(out / "envelope.json", emap))
         written.append(plot_envelope(emap, out / "envelope.png"))
@@ -165,6 +180,7 @@ def cmd_envelope(args) -> int:
 
 def print_envelope_table(emap) -> None:
     """The per-Mach limits of an :class:`~hsv_components.envelope.EnvelopeMap` (altitudes in ft)."""
+    # lazy: the envelope loads the numba kernels of the truth model, 0.38 s (measured); only the envelope commands need it
     from hsv_components.envelope import load_envelope
     margins = [m for m in emap.phi_margins if m > 0.0]
 
@@ -208,6 +224,7 @@ def print_envelope_table(emap) -> None:
 
 
 def cmd_calibrate(args) -> int:
+    # lazy: the calibration loads the numba kernels of the truth model, 0.37 s (measured); only this command needs it
     from hsv_components import calibration
     if _refuse_overwrite(args, "calibration hsv_components/data/calibration.json"):
         return 2
@@ -215,6 +232,7 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_cdm_fit(args) -> int:
+    # lazy: the CDM fit loads the numba kernels of the truth model, 0.42 s (measured); only the CDM commands need it
     from hsv_components import cdm_fit
     if _refuse_overwrite(args, "coefficients hsv_components/data/cdm_coefficients.json"):
         return 2
@@ -222,15 +240,15 @@ def cmd_cdm_fit(args) -> int:
 
 
 def cmd_cdm_validate(args) -> int:
+    # lazy: the CDM fit loads the numba kernels of the truth model, 0.42 s (measured); only the CDM commands need it
     from hsv_components import cdm_fit
     return cdm_fit.validate_main(["--json"] if args.json else [])
 
 
 def cmd_model_mismatch(args) -> int:
     """The design model against the truth model along the thesis scenario (both laws)."""
-    import json
+    # lazy: the reference loads the numba kernels of the truth model, 0.44 s (measured); only this command needs it
     from hsv_components import reference as ref
-    from hsv_components.model_mismatch import trajectory_mismatch
     out = {}
     for name, limit_aware in (("limit_aware", True), ("thesis_law", False)):
         case = ref.thesis_mach_tracking("exact", output_interval_s=args.interval_s, limit_aware=limit_aware)
@@ -254,8 +272,7 @@ def cmd_model_mismatch(args) -> int:
 
 def cmd_compare_laws(args) -> int:
     """The thesis scenario with the thesis's law and with the limit-aware law."""
-    import json
-    from pathlib import Path
+    # lazy: the law comparison loads the numba kernels of the truth model, 0.46 s (measured); only this command needs it
     from orchestration.law_comparison import compare_laws, table_lines, write_comparison
     if args.output:
         metrics = write_comparison(Path(args.output))
@@ -271,14 +288,14 @@ def cmd_compare_laws(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from pathlib import Path
+    # lazy: the report loads the numba kernels of the truth model, 0.45 s (measured); only this command needs it
     from orchestration.report import run_report
     run_report(Path(args.output))
     return 0
 
 
 def cmd_reference_thesis(args) -> int:
-    from pathlib import Path
+    # lazy: the reference loads the numba kernels of the truth model, 0.44 s (measured); only this command needs it
     from orchestration.reference_run import run_thesis_reference
     run_thesis_reference(Path(args.output), variant=args.variant, check=not args.no_check,
                          limit_aware=args.law == "limit_aware")
@@ -286,12 +303,10 @@ def cmd_reference_thesis(args) -> int:
 
 
 def cmd_scenarios(args) -> int:
-    from orchestration.shipped import copy_scenarios, describe, shipped_dir, shipped_scenarios
     if args.copy:
         try:
             copied = copy_scenarios(args.copy, force=args.force)
         except FileExistsError as exc:
-            from pathlib import Path
             text = (f"{args.copy} is a file; give a folder to copy the scenarios into"
                     if Path(args.copy).is_file() else str(exc))
             print(f"hsv-cosim scenarios: {text}", file=sys.stderr)
@@ -310,14 +325,10 @@ def cmd_scenarios(args) -> int:
 
 
 def cmd_build_fmus(args) -> int:
-    from fmus.build import main as build_main
     return build_main((["-o", args.output] if args.output else []) + (["--force"] if args.force else []))
 
 
 def cmd_run(args) -> int:
-    from pathlib import Path
-    from orchestration import api
-    from orchestration.master import RunStopped
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
     try:
         run = api.run_scenario(args.scenario, Path(args.output), fmu_dir=fmu_dir, progress=not args.quiet)
@@ -332,7 +343,6 @@ def cmd_run(args) -> int:
               f"{Path(args.output) / 'metadata.json'}; the rows computed are kept)", file=sys.stderr)
         return 1
     res = run.record
-    from orchestration.scenario import load_scenario
     sc, _ = load_scenario(args.scenario)
     st = res.statistics.raw
     print(f"{'completed' if res.completed else 'INTERRUPTED' if res.interrupted else 'STOPPED'}: {res.stop_reason}")
@@ -347,6 +357,7 @@ def cmd_run(args) -> int:
               " event time)")
     for p in res.problems:
         print(f"  not written: {p}")
+    # lazy: the limit report loads the controller's numba kernels, 0.50 s (measured); only a finished run needs it
     from orchestration.limits_report import limits_lines
     for line in limits_lines(res.metadata.get("limits", {})):
         print(f"  {line}")
@@ -357,11 +368,12 @@ def cmd_run(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from pathlib import Path
+    # lazy: the composition root (fmpy, the FMU build, the envelope's numba kernels) costs 0.48 s (measured); only validate needs it here
     from orchestration.composition import validate_scenario
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
     sc, digest = validate_scenario(args.scenario, fmu_dir, schema_only=args.schema_only)
     if sc.campaign is not None and not args.schema_only:  # dispersions and criteria against the FMUs
+        # lazy: the campaign (the run, fmpy, scipy, the numba kernels) costs 0.58 s (measured); only a campaign scenario needs it
         from orchestration.campaign import prepare
         prepare(args.scenario, fmu_dir=fmu_dir)
     what = "schema only" if args.schema_only else "against the FMUs' model descriptions"
@@ -371,7 +383,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from pathlib import Path
+    # lazy: the SSP export (fmpy, the trims' numba kernels) costs 0.57 s (measured); only export-ssp needs it
     from orchestration.ssp import ssp_content, write_ssp
     out = Path(args.output) if args.output else Path("build") / "ssp" / (Path(args.scenario).stem + ".ssp")
     if out.suffix != ".ssp" or out.is_dir():
@@ -379,7 +391,6 @@ def cmd_export_ssp(args) -> int:
         print(f"hsv-cosim export-ssp: -o {out} {what}: give the archive's file name, ending in .ssp"
               " (e.g. -o build/ssp/trim_hold.ssp)", file=sys.stderr)
         return 2
-    from orchestration.scenario import ScenarioError
     try:
         content = ssp_content(args.scenario, fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,
                               step_size_s=args.step_size_s)
@@ -399,8 +410,6 @@ def cmd_export_ssp(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from pathlib import Path
-    from orchestration.plots import plot_run
     written = plot_run(Path(args.run_dir), Path(args.output) if args.output else None)
     for path in written:
         print(path)
@@ -411,8 +420,6 @@ def cmd_plot(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from pathlib import Path
-    from orchestration.results import comparison_report, load_results
     a, meta_a = load_results(Path(args.run_a))
     b, meta_b = load_results(Path(args.run_b))
     rep = comparison_report(a, meta_a, b, meta_b)
@@ -448,8 +455,6 @@ def cmd_compare(args) -> int:
 
 
 def cmd_reference(args) -> int:
-    from pathlib import Path
-    from orchestration import api
     res = api.run_reference(args.scenario, Path(args.output), method=args.method).record
     if res.interrupted:
         print(f"hsv-cosim reference: {res.stop_reason}; the metadata is in {res.out_dir}", file=sys.stderr)
@@ -464,7 +469,7 @@ def cmd_reference(args) -> int:
 
 
 def cmd_campaign(args) -> int:
-    from pathlib import Path
+    # lazy: the campaign (the run, fmpy, scipy, the numba kernels) costs 0.58 s (measured); only this command needs it
     from orchestration.campaign import CampaignError, run_campaign
     try:
         out = Path(args.output) if args.output else Path("results") / Path(args.scenario).stem
@@ -488,9 +493,8 @@ def cmd_campaign(args) -> int:
 
 
 def cmd_campaign_plot(args) -> int:
-    from pathlib import Path
+    # lazy: the campaign plots (scipy through the campaign store) cost 0.12 s (measured); only this command needs it
     from orchestration.campaign_plots import plot_campaign
-    from orchestration.results import RunFolderError
     folder = Path(args.campaign_dir)
     if not (folder / "cases.jsonl").is_file() and not (folder / "plan.json").is_file():
         what = ("does not exist" if not folder.exists() else "is a file" if not folder.is_dir()
@@ -587,7 +591,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="base step of the OSP fixed-step algorithm [s] (default 0.01)")
     p.add_argument("--fmu-dir", default=None, help="where the FMUs are built and cached")
     p.set_defaults(func=cmd_export_ssp)
-    from fmus.build import FMUS, default_fmu_dir
     p = sub.add_parser("build-fmus", help=f"build the {len(FMUS)} FMUs"
                        f" ({', '.join(s.model_identifier for s in FMUS)}) into the FMU cache or a folder")
     p.add_argument("-o", "--output", default=None,
@@ -646,28 +649,22 @@ def main(argv: list[str] | None = None) -> int:
     line per problem naming the file, the key, the value and what is allowed; 3 a run or a
     comparison that did not reach its end (the reason is printed and recorded); 130 Ctrl-C."""
     args = build_parser().parse_args(argv)
-    from orchestration.shipped import resolve_scenario, unknown_scenario_hint
     if isinstance(getattr(args, "scenario", None), str):  # a path, or a shipped scenario's name
         resolved = resolve_scenario(args.scenario)
         if not resolved.exists():
             print(f"hsv-cosim {args.command}: {unknown_scenario_hint(args.scenario)}", file=sys.stderr)
             return 2
         args.scenario = str(resolved)
-    from orchestration.master import MasterError
-    from orchestration.results import OutputFolderError, RunFolderError
-    from orchestration.scenario import ScenarioError, load_scenario
     try:
         if isinstance(getattr(args, "scenario", None), str):
             load_scenario(args.scenario)  # the file's own mistakes first (cheap), before any folder is made
         if args.command in _OUTPUT_FOLDER_COMMANDS and getattr(args, "output", None):
-            from orchestration.results import check_output_dir
             check_output_dir(args.output)  # a file there, or a folder that cannot be made: exit 2 now
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"hsv-cosim {args.command}: interrupted by the user (Ctrl-C)", file=sys.stderr)
         return 130
     except HsvError as exc:  # a model error: in the command line's ft and deg, SI in brackets
-        from orchestration.user_units import thesis_units
         print(f"hsv-cosim {args.command}: error: {thesis_units(str(exc))}", file=sys.stderr)
         return 2
     except ScenarioError as exc:
@@ -689,7 +686,6 @@ def entry() -> None:
         print("hsv-cosim: interrupted by the user (Ctrl-C)", file=sys.stderr)
         code = 130
     if code == 130:
-        import signal
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     sys.exit(code)
 

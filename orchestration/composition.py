@@ -16,6 +16,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from fmpy import read_model_description
+
+from fmus.build import FMUS, build_fmu, default_fmu_dir
+from fmus.hsv_fmu_support import plant
+from hsv_components.envelope import explain_untrimmable
+from hsv_components.params import DISPERSION_MULTIPLIERS
+
 from .fmi_binding import FmuInstance
 from .master import Connection, Master, MasterError, MasterOptions
 from .scenario import Scenario, ScenarioError, check_against_fmus, load_scenario, variable_table
@@ -67,7 +74,6 @@ def fmu_paths(sc: Scenario, fmu_dir: Path | None = None) -> dict[str, Path]:
     need = {c.fmu for c in sc.components.values() if c.fmu in BUILTIN_MODEL_IDENTIFIERS}
     paths: dict[str, Path] = {}
     if need:
-        from fmus.build import FMUS, build_fmu, default_fmu_dir
         dest = fmu_dir or default_fmu_dir()
         by_id = {s.model_identifier: s for s in FMUS}
         for kind in sorted(need):
@@ -88,7 +94,6 @@ def component_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> di
     ScenarioError
         Naming each component whose FMU file does not exist or is not a readable FMU.
     """
-    from fmpy import read_model_description
     paths = fmu_paths(sc, fmu_dir)
     out, probs = {}, []
     for name, comp in sc.components.items():
@@ -139,8 +144,21 @@ def validate_scenario(path: str | Path, fmu_dir: Path | None = None, schema_only
 
 
 def instantiate(sc: Scenario, paths: dict[str, Path]) -> Master:
-    """Instantiate each component's FMU (``paths``: component name -> FMU file) and make the
-    master with the scenario's options and connections (the FMUs are closed if that fails)."""
+    """Instantiate each component's FMU and make the master with the scenario's options and
+    connections.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+    paths : dict
+        Component name -> FMU file (:func:`check_scenario_fmus`).
+
+    Returns
+    -------
+    Master
+        Not initialized yet (:func:`initialize`).  The FMUs are closed if this fails.
+    """
     instances = []
     try:
         for name in sc.components:
@@ -184,7 +202,6 @@ def initialize(master: Master, sc: Scenario) -> None:
 
 def plant_support():
     """``fmus/hsv_fmu_support/plant.py``: the plant FMU's parameter record and start values."""
-    from fmus.hsv_fmu_support import plant
     return plant
 
 
@@ -196,9 +213,6 @@ def initial_condition_problems(sc: Scenario) -> list[str]:
     is reported with the binding limit and the highest trimmable altitude at that Mach
     (:func:`hsv_components.envelope.explain_untrimmable`).  Parameters of a wrong type are left
     to the check against the FMU (nothing is coerced here either)."""
-    from hsv_components.envelope import explain_untrimmable
-    from hsv_components.params import DISPERSION_MULTIPLIERS
-
     def number(v) -> bool:
         return isinstance(v, (int, float)) and not isinstance(v, bool)
 

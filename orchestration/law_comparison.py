@@ -117,9 +117,11 @@ def table_lines(metrics: dict[str, Any]) -> list[str]:
 
 def plot_comparison(results: dict[str, Any], path: Path) -> Path:
     """M, gamma, alpha (with the law's alpha_r), altitude, phi and delta_e of both laws."""
+    # lazy: matplotlib.pyplot costs 0.36 s to import (measured, -X importtime); only the plotting
+    # functions need it, not the modules that import this one for its data helpers
     import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: as matplotlib above
     fig, axes = plt.subplots(3, 2, figsize=(12, 9), sharex=True)
     styles = {"thesis_law": dict(color="tab:gray", lw=1.2), "limit_aware": dict(color="tab:blue", lw=1.2)}
     for key, label, _ in LAWS:

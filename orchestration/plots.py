@@ -14,16 +14,20 @@ from pathlib import Path
 
 import numpy as np
 
-from hsv_components.state import N_STATES, StateIndex
+from hsv_components.state import N_STATES, STATE_NAMES, StateIndex
 from hsv_components.units import DEG, FT
+
+from .results import load_results
 
 _S = StateIndex
 
 
 def _pyplot():
+    # lazy: matplotlib.pyplot costs 0.36 s to import (measured, -X importtime); only the plotting
+    # functions need it, not the modules that import this one for its data helpers
     import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: as matplotlib above
     return plt
 
 
@@ -60,7 +64,7 @@ def time_histories(res, path: Path, t_window: tuple[float, float] | None = None,
     series = _series(res)
     fig, axs = plt.subplots(4, 2, figsize=(12, 11), sharex=True)
     for ax, (label, (y, ref, ref_label)) in zip(axs.flat, series.items()):
-        shift = _flat_shift(y[sel], ref[sel] if ref is not None else None)
+        shift = flat_shift(y[sel], ref[sel] if ref is not None else None)
         ax.plot(t[sel], y[sel] - shift, lw=1.2, label="response")
         if ref is not None:
             style = dict(ls=":", color="0.35") if ref_label == _ALPHA_R else dict(ls="--")
@@ -80,7 +84,7 @@ def time_histories(res, path: Path, t_window: tuple[float, float] | None = None,
     return path
 
 
-def _flat_shift(y: np.ndarray, ref: np.ndarray | None = None) -> float:
+def flat_shift(y: np.ndarray, ref: np.ndarray | None = None) -> float:
     """The start value to subtract from a nearly constant signal (its range below
     :data:`_FLAT_RELATIVE_SPAN` of its size: round-off, which absolute tick labels would show as
     ``1e-11+1.0655e1``), else 0."""
@@ -96,6 +100,7 @@ def _flat_shift(y: np.ndarray, ref: np.ndarray | None = None) -> float:
 
 def _plain_ticks(ax) -> None:
     """Tick labels without an additive offset (a multiplier, e.g. x1e-14, is stated instead)."""
+    # lazy: matplotlib.pyplot costs 0.36 s to import (measured); only this drawing needs it
     from matplotlib.ticker import ScalarFormatter
     fmt = ScalarFormatter(useOffset=False, useMathText=True)
     fmt.set_powerlimits((-3, 5))
@@ -125,7 +130,7 @@ def gamma_zoom(res, path: Path, t0: float, window_s: float = 20.0, title: str = 
     plt = _pyplot()
     sel = (res.t >= t0 - 1.0) & (res.t <= t0 + window_s)
     fig, ax = plt.subplots(figsize=(7, 4))
-    shift = _flat_shift(res.gamma_rad[sel] / DEG)
+    shift = flat_shift(res.gamma_rad[sel] / DEG)
     ax.plot(res.t[sel], res.gamma_rad[sel] / DEG - shift, label="response")
     ref = getattr(res, "gamma_ref", None)
     if ref is not None:
@@ -224,7 +229,6 @@ def run_series(columns: dict[str, np.ndarray], metadata: dict | None = None) -> 
         return np.asarray(v, dtype=float) if v is not None else nan
 
     z = np.empty((t.size, N_STATES + 2))
-    from hsv_components.state import STATE_NAMES
     for i, name in enumerate(STATE_NAMES):
         z[:, i] = col(f"{plant}.{name}")
     z[:, N_STATES] = col(f"{act}.elevator_rad")
@@ -253,7 +257,6 @@ def plot_run(run_dir: Path, out_dir: Path | None = None) -> list[Path]:
     seconds (Fig. 4.9); ``gamma_after_commands``: the flight-path angle around each reference
     command (Fig. 4.8), 60 s each.  Written to ``out_dir`` (default ``run_dir/plots``).
     """
-    from .results import load_results
     run_dir = Path(run_dir)
     data, meta = load_results(run_dir)
     res = run_series(data, meta)

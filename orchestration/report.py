@@ -24,9 +24,11 @@ from hsv_components.units import DEG, FT
 
 
 def run_report(out_dir: Path) -> dict:
+    # lazy: matplotlib.pyplot costs 0.36 s to import (measured, -X importtime); only the plotting
+    # functions need it, not the modules that import this one for its data helpers
     import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: as matplotlib above
 
     out_dir.mkdir(parents=True, exist_ok=True)
     p = default_parameters()

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from hsv_components import jsonio
+from hsv_components.units import DEG, FT
 
 #: the stop reason of the metadata a run writes when it starts (replaced when it ends)
 NO_STOP_REASON_YET = ("no stop reason recorded: the run is still going, or its process was killed (kill -9, a "
@@ -366,7 +367,6 @@ def comparison_table(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> list
     """:func:`compare_runs` with, per column, where the largest difference is and its size in
     the thesis's units (deg for ``_rad``, deg/s for ``_rad_s``, ft for ``_m``, ft/s for ``_m_s``),
     sorted by column name."""
-    from hsv_components.units import DEG, FT
     scale = (("_rad_s", DEG, "deg/s"), ("_rad", DEG, "deg"), ("_m_s", FT, "ft/s"), ("_m", FT, "ft"))
     ta, tb = a["time_s"], b["time_s"]
     rows = []

@@ -18,6 +18,11 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from hsv_components.controller.imc import DEFAULT_GAINS
+from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS, build_controller
+from hsv_components.reference import Command, ReferenceCase, simulate, with_trim_offset
+from hsv_components.state import N_STATES, STATE_NAMES
+
 from .limits_report import scenario_limits
 from .results import NO_STOP_REASON_YET, OutputFolderError, ResultsWriteError, ResultWriter, prepare_output_dir, \
     remove_stale_results, write_metadata
@@ -28,7 +33,6 @@ from .scenario import Scenario, ScenarioError, load_scenario
 _REFERENCE_PLANT_PARAMETERS = ("init_mode", "init_mach", "init_altitude_m", "init_flight_path_angle_rad",
                                "internal_step_max_s")
 def _reference_controller_parameters() -> tuple[str, ...]:
-    from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS
     return tuple(CONTROLLER_PARAMETERS) + ("trim_offset",)
 
 
@@ -55,8 +59,6 @@ def reference_setup(sc: Scenario, source: str):
     ScenarioError
         Listing every setting the reference cannot reproduce.
     """
-    from hsv_components.controller.imc import DEFAULT_GAINS, ImcController
-    from hsv_components.reference import Command, ReferenceCase
 
     probs = []
     kinds: dict[str, list[str]] = {}
@@ -127,7 +129,6 @@ def reference_setup(sc: Scenario, source: str):
                              rate_at("gamma_ref_rad", t)) for t in breaks)
     gains = tuple(float(ctrl_p.get(f"k{j}_1_s", DEFAULT_GAINS[j - 1])) for j in (1, 2, 3, 4))
     variant = "thesis" if int(ctrl_p.get("variant", 0)) == 1 else "exact"
-    from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS, build_controller
     settings = {k: v for k, v in ctrl_p.items() if k in CONTROLLER_PARAMETERS}
     limit_aware = bool(settings.get("limit_aware", CONTROLLER_PARAMETERS["limit_aware"]))
     if limit_aware and bool(ctrl_p.get("trim_offset", False)):
@@ -143,14 +144,12 @@ def reference_setup(sc: Scenario, source: str):
                          output_interval_s=sc.outputs.interval_s, gains=gains, variant=variant,
                          limit_aware=limit_aware)
     if bool(ctrl_p.get("trim_offset", False)):
-        from hsv_components.reference import with_trim_offset
         controller = with_trim_offset(case, controller)
     return case, controller, names
 
 
 def reference_columns(res, names: dict[str, str]) -> dict[str, Any]:
     """The reference's time histories under the co-simulation's column names."""
-    from hsv_components.state import N_STATES, STATE_NAMES
     p, a, c = names["plant"], names["actuator"], names["controller"]
     cols: dict[str, Any] = {f"{p}.{n}": res.z[:, i] for i, n in enumerate(STATE_NAMES)}
     cols.update({f"{p}.mach": res.mach, f"{p}.flight_path_angle_rad": res.gamma_rad,
@@ -174,7 +173,6 @@ def run_reference(path: str | Path, out_dir: str | Path, method: str = "dopri54"
     starts and when it ends.  The reference returns its rows only when it ends (a model error
     ends it with the rows computed before; a Ctrl-C keeps nothing of it: ``interrupted``, with
     the reason in the metadata); any other exception is recorded and raised."""
-    from hsv_components.reference import simulate
     sc, digest = load_scenario(path)
     case, controller, names = reference_setup(sc, str(path))
     out = prepare_output_dir(out_dir)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 import shutil
+import tomllib
 from pathlib import Path
 
 SUFFIX = ".toml"
@@ -32,7 +33,6 @@ def shipped_scenarios() -> dict[str, Path]:
 
 def describe(path: Path) -> str:
     """The scenario's ``description`` (or its first comment line), for the listing."""
-    import tomllib
     try:
         data = tomllib.loads(path.read_text())
         text = data.get("scenario", {}).get("description") or data.get("campaign", {}).get("description")

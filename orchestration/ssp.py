@@ -48,13 +48,22 @@ libcosim fails with ``Unknown algorithm: <xmlattr>``).
 from __future__ import annotations
 
 import math
-import sys
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from fmpy import read_model_description
+
+from fmus.hsv_fmu_support.plant import vehicle_parameters
+from hsv_components.cdm import trim_cdm
+from hsv_components.cdm_fit import fitted_cdm_model
+from hsv_components.params import DISPERSION_MULTIPLIERS
+from hsv_components.trim import trim
+from hsv_components.truth_model import TruthModel
+
+from .composition import DEFAULT_INITIAL_LINKS, fmu_paths
 from .scenario import Scenario, ScenarioError, check_against_fmus, load_scenario, variable_table
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -103,7 +112,6 @@ class SspContent:
 # ---------------------------------------------------------------------------------------
 def _fmus(sc: Scenario, source: str, fmu_dir: Path | None) -> dict[str, Path]:
     """component name -> FMU file (built-in FMUs built or taken from the cache)."""
-    from .composition import fmu_paths
     built = fmu_paths(sc, fmu_dir)
     base = Path(source).resolve().parent
     out: dict[str, Path] = {}
@@ -165,7 +173,6 @@ def _start_value(md_var) -> Any:
 
 def _plant_trim(kind: str, values: dict[str, Any]) -> tuple[float, float, str]:
     """(trim elevator, trim fuel-to-air ratio, how) of a plant with these parameter values."""
-    from fmus.hsv_fmu_support.plant import vehicle_parameters
     mode = int(values["init_mode"])
     if mode == 1:
         de, phi = float(values["elevator_rad"]), float(values["fuel_air_ratio"])
@@ -173,21 +180,16 @@ def _plant_trim(kind: str, values: dict[str, Any]) -> tuple[float, float, str]:
                          " (their start values)")
     if mode != 0:
         raise ValueError(f"plant init_mode={mode!r}: allowed 0 (trim) or 1 (explicit state)")
-    from hsv_components.params import DISPERSION_MULTIPLIERS
     params = vehicle_parameters(values["vehicle_parameters_json"], bool(values["flexible"]),
                                 {n: float(values[n]) for n in DISPERSION_MULTIPLIERS if n in values})
     mach, h, gamma = (float(values["init_mach"]), float(values["init_altitude_m"]),
                       float(values["init_flight_path_angle_rad"]))
     cond = f"init_mach={mach!r}, init_altitude_m={h!r}, init_flight_path_angle_rad={gamma!r}"
     if kind == "plant":
-        from hsv_components.trim import trim
-        from hsv_components.truth_model import TruthModel
         tr = trim(TruthModel(params), mach=mach, altitude_m=h, gamma_rad=gamma)
         u = tr.input
         how = f"hsv_components.trim.trim of the truth model at {cond}"
     else:
-        from hsv_components.cdm import trim_cdm
-        from hsv_components.cdm_fit import fitted_cdm_model
         model = fitted_cdm_model(params)
         tr = trim_cdm(model, mach * model.atmosphere_state(h)[3], h, gamma)
         u = tr.u
@@ -198,10 +200,6 @@ def _plant_trim(kind: str, values: dict[str, Any]) -> tuple[float, float, str]:
 def ssp_content(scenario_path: str | Path, fmu_dir: str | Path | None = None,
                 step_size_s: float = 0.01) -> SspContent:
     """Everything :func:`export_ssp` writes, without writing it (see the module docstring)."""
-    from fmpy import read_model_description
-
-    from .composition import DEFAULT_INITIAL_LINKS
-
     source = str(scenario_path)
     sc, digest = load_scenario(scenario_path)
     _check_step(step_size_s)

@@ -62,11 +62,11 @@ def test_a_mistake_gives_exit_2_and_one_line(workdir, capsys, argv):
 def test_plots_draw_round_off_as_a_deviation_and_zoom_until_the_recovery():
     import numpy as np
 
-    from orchestration.plots import _flat_shift, recovery_window_s
+    from orchestration.plots import flat_shift, recovery_window_s
 
     y = 10.65525742 + 1e-12 * np.sin(np.linspace(0.0, 6.0, 50))
-    assert _flat_shift(y) == y[0]  # round-off around a constant: drawn as its deviation
-    assert _flat_shift(np.linspace(0.0, 1.0, 50)) == 0.0
+    assert flat_shift(y) == y[0]  # round-off around a constant: drawn as its deviation
+    assert flat_shift(np.linspace(0.0, 1.0, 50)) == 0.0
 
     class Res:
         t = np.linspace(0.0, 400.0, 4001)
