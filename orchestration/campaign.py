@@ -237,7 +237,15 @@ def _plan_difference(stored: dict, plan: Plan) -> str:
 
 
 def summarize(rows: list[dict], total: int) -> dict:
-    """Counts, the pass rate and each criterion's pass rate of the finished rows."""
+    """Counts, the pass rate and each criterion's pass rate of the finished rows.
+
+    Returns
+    -------
+    dict
+        ``cases_total``, ``cases_done``, ``passed``, ``failed``, ``errors``, ``pass_rate``,
+        ``criteria`` (per criterion: passed, evaluated, pass_rate), ``failed_cases``,
+        ``error_cases``.
+    """
     n = len(rows)
     by = Counter(r["status"] for r in rows)
     crit: dict[str, dict] = {}

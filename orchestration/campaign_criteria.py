@@ -39,7 +39,27 @@ def _column(cols: dict[str, np.ndarray], name: str, n: int) -> np.ndarray:
 
 def evaluate_criteria(camp: CampaignSpec, t: np.ndarray, cols: dict[str, np.ndarray], completed: bool,
                       end_time_s: float, start_time_s: float, stop_time_s: float) -> list[CriterionOutcome]:
-    """The campaign's criteria on one run's recorded outputs (see the module docstring)."""
+    """The campaign's criteria on one run's recorded outputs.
+
+    Parameters
+    ----------
+    camp : CampaignSpec
+        The campaign, with its criteria.
+    t : ndarray
+        The output times of the run [s].
+    cols : dict
+        The recorded columns by name.
+    completed : bool
+        Whether the run reached its stop time.
+    end_time_s, start_time_s, stop_time_s : float
+        Where the run ended, and the scenario's start and stop times.
+
+    Returns
+    -------
+    list of CriterionOutcome
+        One per criterion, in the campaign's order (see :mod:`orchestration.campaign` for each
+        criterion's rule and margin).
+    """
     eps = 1e-9
     t = np.asarray(t, dtype=float)
     n = t.size
@@ -105,7 +125,14 @@ def evaluate_criteria(camp: CampaignSpec, t: np.ndarray, cols: dict[str, np.ndar
 def run_metrics(cols: dict[str, np.ndarray], metadata: dict, completed: bool, stop_reason: str,
                 stop_time_s: float) -> dict[str, float]:
     """Tracking metrics per command (:func:`hsv_components.reference.tracking_metrics` on the
-    run's columns); empty if the scenario has no vehicle loop with M and alpha references."""
+    run's columns).
+
+    Returns
+    -------
+    dict
+        ``metric.cmd_at_<t>s.<metric>`` -> value; empty if the scenario has no vehicle loop with
+        M and alpha references.
+    """
     if "time_s" not in cols or np.asarray(cols["time_s"]).size == 0:
         return {}
     rs = run_series(cols, metadata)
@@ -129,13 +156,27 @@ def run_metrics(cols: dict[str, np.ndarray], metadata: dict, completed: bool, st
 
 
 def history_grid(start_time_s: float, stop_time_s: float, interval_s: float) -> np.ndarray:
+    """The compact history's times: ``start_time_s`` to ``stop_time_s`` every ``interval_s``.
+
+    Returns
+    -------
+    ndarray
+        The grid [s], ``start_time_s`` included, the last point at or before ``stop_time_s``.
+    """
     n = int(math.floor((stop_time_s - start_time_s) / interval_s + 1e-9))
     return start_time_s + interval_s * np.arange(n + 1)
 
 
 def compact_history(t: np.ndarray, cols: dict[str, np.ndarray], names: Iterable[str], start_time_s: float,
                     stop_time_s: float, interval_s: float) -> dict[str, np.ndarray]:
-    """``names`` interpolated onto the campaign's history grid (NaN past the record's end)."""
+    """``names`` interpolated onto the campaign's history grid.
+
+    Returns
+    -------
+    dict
+        ``time_s`` (:func:`history_grid`) and each of ``names`` on it (NaN past the record's end
+        or where the column was not recorded).
+    """
     grid = history_grid(start_time_s, stop_time_s, interval_s)
     t = np.asarray(t, dtype=float)
     out = {"time_s": grid}

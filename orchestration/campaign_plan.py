@@ -106,7 +106,14 @@ def _samples(camp: CampaignSpec, n: int) -> np.ndarray:
 
 
 def scenario_fingerprint_model(sc: Scenario) -> dict:
-    """The validated scenario as JSON data without the settings that do not change a case."""
+    """The validated scenario as JSON data without the settings that do not change a case.
+
+    Returns
+    -------
+    dict
+        ``sc`` dumped to JSON data, without ``campaign.cases`` and ``max_cases_per_worker`` (the
+        scenario part of the plan's fingerprint).
+    """
     d = sc.model_dump(mode="json", by_alias=True)
     if d.get("campaign"):
         d["campaign"].pop("cases", None)
@@ -157,9 +164,22 @@ def sample_plan(sc: Scenario, n_cases: int | None = None, fmu_hashes: dict[str, 
 # ---------------------------------------------------------------------------------------
 # a case's scenario, and its file
 def case_scenario(base: Scenario, case: CasePlan, extra_columns: Iterable[str] = ()) -> Scenario:
-    """The base scenario with the case's values (SI keys, replacing any setting of the same
-    parameter), without ``[campaign]``, with ``extra_columns`` added to a non-empty output
-    selection."""
+    """The scenario of one case.
+
+    Parameters
+    ----------
+    base : Scenario
+        The campaign's scenario.
+    case : CasePlan
+        The case's values (SI keys, each replacing any setting of the same parameter).
+    extra_columns : iterable of str
+        Added to the output selection (the variables the criteria and metrics need).
+
+    Returns
+    -------
+    Scenario
+        ``base`` with the case's values, without ``[campaign]``.
+    """
     d = base.model_dump(by_alias=True, exclude={"campaign"}, exclude_none=True)
     for ref, value in list(case.values.items()) + list(case.noise_seeds.items()):
         comp, si_name = ref.split(".", 1)

@@ -143,7 +143,14 @@ def _csv_cell(v) -> str:
 
 
 def table_columns(rows: Iterable[dict]) -> list[str]:
-    """Fixed fields, then ``param.*``, ``pass.*``, ``margin.*``, ``metric.*``, then the rest."""
+    """The columns of ``cases.csv`` for these rows.
+
+    Returns
+    -------
+    list of str
+        :data:`ROW_FIELDS` present, then ``param.*``, ``pass.*``, ``margin.*``, ``metric.*``
+        (each sorted), then the rest.
+    """
     keys: set[str] = set()
     for r in rows:
         keys.update(r)
@@ -156,6 +163,12 @@ def table_columns(rows: Iterable[dict]) -> list[str]:
 
 
 def load_cases(out_dir: str | Path) -> list[dict]:
-    """The finished rows of a campaign folder, sorted by case."""
+    """The finished rows of a campaign folder.
+
+    Returns
+    -------
+    list of dict
+        The rows of ``cases.jsonl``, sorted by case (a torn last line ignored).
+    """
     rows, _ = CampaignStore(out_dir).read_rows()
     return [rows[k] for k in sorted(rows)]

@@ -111,8 +111,28 @@ def component_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> di
 
 
 def check_scenario_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> dict[str, Path]:
-    """:func:`component_fmus`, then the scenario checked against the model descriptions
-    (:func:`~orchestration.scenario.check_against_fmus`); returns each component's FMU file."""
+    """:func:`component_fmus`, then the scenario checked against the model descriptions.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+    source : str
+        The scenario's file, for the messages.
+    fmu_dir : Path, optional
+        Where the built-in FMUs are built and cached.
+
+    Returns
+    -------
+    dict
+        Component name -> its FMU file.
+
+    Raises
+    ------
+    ScenarioError
+        Every problem of the scenario against the FMUs
+        (:func:`~orchestration.scenario.check_against_fmus`).
+    """
     fmus = component_fmus(sc, source, fmu_dir)
     check_against_fmus(sc, {n: variable_table(md) for n, (_, md) in fmus.items()}, source)
     return {n: p for n, (p, _) in fmus.items()}
@@ -179,12 +199,28 @@ def instantiate(sc: Scenario, paths: dict[str, Path]) -> Master:
 
 
 def build_master(sc: Scenario, source: str, fmu_dir: Path | None = None) -> Master:
-    """Check the scenario against the FMUs' model descriptions, instantiate them, make the master."""
+    """Check the scenario against the FMUs' model descriptions, instantiate them, make the master.
+
+    Returns
+    -------
+    Master
+        :func:`instantiate` of :func:`check_scenario_fmus`; not initialized yet.
+    """
     return instantiate(sc, check_scenario_fmus(sc, source, fmu_dir))
 
 
 def initialize(master: Master, sc: Scenario) -> None:
-    """Parameters, then initialization in exchange order with the initial links applied."""
+    """Parameters, then initialization in exchange order with the initial links applied.
+
+    Parameters
+    ----------
+    master : Master
+        From :func:`instantiate`.
+    sc : Scenario
+        Its scenario: the components' parameters, the ``set`` events at the start time (start
+        values) and, for the built-in FMUs, :data:`DEFAULT_INITIAL_LINKS` where the scenario does
+        not set the target parameter itself.
+    """
     kinds = {n: c.fmu for n, c in sc.components.items()}
     links = []
     for (sk, sv), (tk, tv) in DEFAULT_INITIAL_LINKS:
@@ -253,7 +289,13 @@ def initial_condition_problems(sc: Scenario) -> list[str]:
 
 
 def check_initial_conditions(sc: Scenario, source: str) -> None:
-    """Raise :class:`ScenarioError` listing :func:`initial_condition_problems`, if any."""
+    """Raise :class:`ScenarioError` listing :func:`initial_condition_problems`, if any.
+
+    Raises
+    ------
+    ScenarioError
+        One line per plant start without a trim.
+    """
     probs = initial_condition_problems(sc)
     if probs:
         raise ScenarioError(source, probs)

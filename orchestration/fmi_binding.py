@@ -62,6 +62,20 @@ class FmuInstance:
     (:meth:`do_step`, :meth:`outputs`, :meth:`set_reals`, the FMU state) go through ctypes
     prototypes bound once to the FMU's library, each timed into :attr:`time_do_step_s`,
     :attr:`time_state_s` or :attr:`time_exchange_s`.
+
+    Parameters
+    ----------
+    name : str
+        The instance name (the scenario's component name).
+    path : str or Path
+        The FMU file (extracted to a temporary folder, removed by :meth:`close`).
+    logging_on : bool
+        fmi2Instantiate's loggingOn; the messages are kept in :attr:`messages`.
+
+    Raises
+    ------
+    MasterError
+        The FMU is not a co-simulation FMU.
     """
 
     def __init__(self, name: str, path: str, *, logging_on: bool = True):
@@ -132,6 +146,7 @@ class FmuInstance:
 
     # -- variables ------------------------------------------------------------------------
     def variable(self, var: str):
+        """fmpy's ScalarVariable ``var``; raises :class:`MasterError` naming the variables if none."""
         try:
             return self.variables[var]
         except KeyError:
@@ -168,6 +183,7 @@ class FmuInstance:
         return s.decode() if isinstance(s, bytes) else s
 
     def real_refs(self, names: Sequence[str]) -> list[int]:
+        """The value references of Real variables; raises :class:`MasterError` for another type."""
         out = []
         for n in names:
             v = self.variable(n)
@@ -295,9 +311,11 @@ class FmuInstance:
                          f"{FMICallException('fmi2DoStep', status)}; {self.last_message()}")
 
     def last_message(self) -> str:
+        """The FMU's last logged message (its reason for a Discard or an error)."""
         return self.messages[-1][1] if self.messages else "(the FMU logged nothing)"
 
     def get_state(self) -> c_void_p:
+        """fmi2GetFMUstate: a new FMU state (free it with :meth:`free_state`)."""
         state = c_void_p()
         t0 = _perf()
         status = self._get_state(self._c, byref(state))
@@ -308,6 +326,7 @@ class FmuInstance:
         return state
 
     def set_state(self, state: c_void_p) -> None:
+        """fmi2SetFMUstate: restore ``state``."""
         t0 = _perf()
         status = self._set_state(self._c, state)
         self.time_state_s += _perf() - t0
@@ -317,6 +336,7 @@ class FmuInstance:
             self._failed("fmi2SetFMUstate", status)
 
     def free_state(self, state: c_void_p) -> None:
+        """fmi2FreeFMUstate of ``state``."""
         t0 = _perf()
         status = self._free_state(self._c, byref(state))
         self.time_state_s += _perf() - t0
@@ -325,6 +345,7 @@ class FmuInstance:
             self._failed("fmi2FreeFMUstate", status)
 
     def close(self) -> None:
+        """Terminate and free the instance (errors ignored) and remove its extracted folder."""
         try:
             self.slave.terminate()
         except Exception:

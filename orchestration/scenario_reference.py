@@ -149,7 +149,20 @@ def reference_setup(sc: Scenario, source: str):
 
 
 def reference_columns(res, names: dict[str, str]) -> dict[str, Any]:
-    """The reference's time histories under the co-simulation's column names."""
+    """The reference's time histories under the co-simulation's column names.
+
+    Parameters
+    ----------
+    res : hsv_components.reference.ReferenceResult
+        What :func:`hsv_components.reference.simulate` returned.
+    names : dict
+        ``"plant"``, ``"actuator"``, ``"controller"`` -> instance names (:func:`reference_setup`).
+
+    Returns
+    -------
+    dict
+        ``instance.variable`` -> array over the reference's output times.
+    """
     p, a, c = names["plant"], names["actuator"], names["controller"]
     cols: dict[str, Any] = {f"{p}.{n}": res.z[:, i] for i, n in enumerate(STATE_NAMES)}
     cols.update({f"{p}.mach": res.mach, f"{p}.flight_path_angle_rad": res.gamma_rad,

@@ -60,14 +60,32 @@ def _toml_table(lines: list[str], path: list[str], d: dict, header: str | None) 
 
 
 def document_to_toml(d: dict, comment: str) -> str:
-    """A TOML document for a scenario's nested dict (tables, arrays of tables, scalars, arrays),
-    headed by the line ``# comment``."""
+    """A TOML document for a scenario's nested dict.
+
+    Parameters
+    ----------
+    d : dict
+        Tables, arrays of tables, scalars and arrays.
+    comment : str
+        The document's first line, ``# comment``.
+
+    Returns
+    -------
+    str
+        The document (ends with a newline).
+    """
     lines: list[str] = [f"# {comment}"]
     _toml_table(lines, [], d, None)
     return "\n".join(lines) + "\n"
 
 
 def scenario_to_toml(sc: Scenario) -> str:
-    """A scenario file for ``sc`` (every setting written out; loads back to an equal scenario)."""
+    """A scenario file for ``sc``.
+
+    Returns
+    -------
+    str
+        Every setting written out; the file loads back to a scenario equal to ``sc``.
+    """
     return document_to_toml(sc.model_dump(by_alias=True, exclude_none=True),
                             "a case of a robustness campaign, written by hsv-cosim campaign (orchestration/campaign.py)")
