@@ -17,7 +17,7 @@
 
 What SSP cannot say, and what the export does instead:
 
-* **Initial links** (:data:`orchestration.run.DEFAULT_INITIAL_LINKS`: the plant's
+* **Initial links** (:data:`orchestration.composition.DEFAULT_INITIAL_LINKS`: the plant's
   ``trim_elevator_rad``/``trim_fuel_air_ratio`` outputs -> the actuator's
   ``init_elevator_rad``/``init_fuel_air_ratio`` parameters, so a run starts on the trim).  An
   SSP connection joins an output to an input during the run; it cannot feed an output computed
@@ -28,7 +28,7 @@ What SSP cannot say, and what the export does instead:
   the values into the actuator's parameter set (``description`` says where they come from).
   With ``init_mode = 1`` the plant's "trim" is its input at initialization: the start value of
   ``elevator_rad``/``fuel_air_ratio`` (or a start-time event on it).  A link whose target the
-  scenario sets explicitly is not applied (as in :func:`orchestration.run.initialize`).
+  scenario sets explicitly is not applied (as in :func:`orchestration.composition.initialize`).
 * **Events after the start time**, and ``ramp`` events, have no SSP form: they are left out and
   listed in the annotation (:attr:`SspContent.dropped_events`; ``hsv-cosim export-ssp`` prints
   them).
@@ -48,13 +48,22 @@ libcosim fails with ``Unknown algorithm: <xmlattr>``).
 from __future__ import annotations
 
 import math
-import sys
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from fmpy import read_model_description
+
+from fmus.hsv_fmu_support.plant import vehicle_parameters
+from hsv_components.cdm import trim_cdm
+from hsv_components.cdm_fit import fitted_cdm_model
+from hsv_components.params import DISPERSION_MULTIPLIERS
+from hsv_components.trim import trim
+from hsv_components.truth_model import TruthModel
+
+from .composition import DEFAULT_INITIAL_LINKS, fmu_paths
 from .scenario import Scenario, ScenarioError, check_against_fmus, load_scenario, variable_table
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -103,8 +112,7 @@ class SspContent:
 # ---------------------------------------------------------------------------------------
 def _fmus(sc: Scenario, source: str, fmu_dir: Path | None) -> dict[str, Path]:
     """component name -> FMU file (built-in FMUs built or taken from the cache)."""
-    from .run import _fmu_paths
-    built = _fmu_paths(sc, fmu_dir)
+    built = fmu_paths(sc, fmu_dir)
     base = Path(source).resolve().parent
     out: dict[str, Path] = {}
     problems = []
@@ -165,7 +173,6 @@ def _start_value(md_var) -> Any:
 
 def _plant_trim(kind: str, values: dict[str, Any]) -> tuple[float, float, str]:
     """(trim elevator, trim fuel-to-air ratio, how) of a plant with these parameter values."""
-    from fmus.hsv_fmu_support.plant import vehicle_parameters
     mode = int(values["init_mode"])
     if mode == 1:
         de, phi = float(values["elevator_rad"]), float(values["fuel_air_ratio"])
@@ -173,21 +180,16 @@ def _plant_trim(kind: str, values: dict[str, Any]) -> tuple[float, float, str]:
                          " (their start values)")
     if mode != 0:
         raise ValueError(f"plant init_mode={mode!r}: allowed 0 (trim) or 1 (explicit state)")
-    from hsv_components.params import DISPERSION_MULTIPLIERS
     params = vehicle_parameters(values["vehicle_parameters_json"], bool(values["flexible"]),
                                 {n: float(values[n]) for n in DISPERSION_MULTIPLIERS if n in values})
     mach, h, gamma = (float(values["init_mach"]), float(values["init_altitude_m"]),
                       float(values["init_flight_path_angle_rad"]))
     cond = f"init_mach={mach!r}, init_altitude_m={h!r}, init_flight_path_angle_rad={gamma!r}"
     if kind == "plant":
-        from hsv_components.trim import trim
-        from hsv_components.truth_model import TruthModel
         tr = trim(TruthModel(params), mach=mach, altitude_m=h, gamma_rad=gamma)
         u = tr.input
         how = f"hsv_components.trim.trim of the truth model at {cond}"
     else:
-        from hsv_components.cdm import trim_cdm
-        from hsv_components.cdm_fit import fitted_cdm_model
         model = fitted_cdm_model(params)
         tr = trim_cdm(model, mach * model.atmosphere_state(h)[3], h, gamma)
         u = tr.u
@@ -198,10 +200,6 @@ def _plant_trim(kind: str, values: dict[str, Any]) -> tuple[float, float, str]:
 def ssp_content(scenario_path: str | Path, fmu_dir: str | Path | None = None,
                 step_size_s: float = 0.01) -> SspContent:
     """Everything :func:`export_ssp` writes, without writing it (see the module docstring)."""
-    from fmpy import read_model_description
-
-    from .run import DEFAULT_INITIAL_LINKS
-
     source = str(scenario_path)
     sc, digest = load_scenario(scenario_path)
     _check_step(step_size_s)
