@@ -31,9 +31,9 @@ import signal
 import sys
 from pathlib import Path
 
-from fmus.build import FMUS, default_fmu_dir
+from fmus.build import FMUS, default_fmu_dir, shared_kernel_cache
 from fmus.build import main as build_main
-from hsv_components import jsonio
+from hsv_components import jit, jsonio
 from hsv_components.errors import HsvError
 from hsv_components.model_mismatch import trajectory_mismatch
 from hsv_components.params import DISPERSION_MULTIPLIERS, default_parameters
@@ -661,9 +661,7 @@ def _kernel_notice(command: str):
     if command not in _KERNEL_COMMANDS:
         yield
         return
-    from hsv_components import jit
     if jit.JIT_ENABLED:
-        from fmus.build import default_fmu_dir, shared_kernel_cache
         jit.add_kernel_cache_dir(shared_kernel_cache(default_fmu_dir()))
     if not jit.JIT_ENABLED or not getattr(sys.stderr, "isatty", lambda: False)():
         yield

@@ -18,6 +18,8 @@ import sys
 import time
 from typing import Iterator, TextIO
 
+from hsv_components import jit
+
 #: the fraction done and the elapsed time below which the time left is not estimated yet
 _ETA_MIN_FRACTION = 0.01
 _ETA_MIN_ELAPSED_S = 2.0
@@ -119,9 +121,8 @@ def setup_step(what: str, enabled: bool = True, stream: TextIO | None = None,
     stream.write(f"{what}…")
     stream.flush()
     t0 = time.perf_counter()
-    jit = before = remove = None
+    before = remove = None
     if kernels:
-        from hsv_components import jit
         if jit.JIT_ENABLED:
             before = jit.compile_stats()
             announced = []

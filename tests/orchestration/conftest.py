@@ -26,6 +26,11 @@ SLAVES = Path(__file__).resolve().parent / "slaves"
 FMUS_DIR = ROOT / "fmus"
 if str(FMUS_DIR) not in sys.path:
     sys.path.insert(0, str(FMUS_DIR))
+# Imported now, from the checkout: FMUs run in this process put their unzip folder's copy of
+# hsv_fmu_support on sys.path and into sys.modules; once such a folder is deleted, a submodule
+# not imported yet (the builders' model_description) could no longer be found.
+import hsv_fmu_support.model_description  # noqa: E402,F401
+import hsv_fmu_support.table  # noqa: E402,F401
 
 _OPTIONS = {"needsExecutionTool": False}
 
