@@ -13,17 +13,8 @@ FMUs are built, read and checked by the run's composition root
 (:mod:`orchestration.composition`), and every case runs through
 :func:`orchestration.run.run_scenario`.
 
-Plan.  Every case is drawn up front (:func:`~orchestration.campaign_plan.sample_plan`) from one
-``numpy.random.Generator(PCG64(seed))``: a (cases x dispersions) block of 53-bit integers, case
-after case, each dispersion in file order, turned into a uniform in (0, 1) and through the
-inverse CDF into the sample (one uniform per value, for every distribution).  Case i's values
-therefore depend only on the seed and the dispersions -- not on the worker count, on the order
-in which cases finish, on a resume, or on ``--cases`` (the first N cases of the file's plan).
-A sensor component (``fmu = "sensor"``) gets ``noise_seed`` = a function of (seed, case index,
-component), so its noise differs between cases and repeats with the case.  The cases whose
-histories are kept even if they pass (``keep_sample``) are drawn up front too.  The plan goes
-to ``DIR/plan.json`` with a *fingerprint*: the SHA-256 of the validated scenario (without
-``campaign.cases`` and ``max_cases_per_worker``) and of the FMUs' source hashes.
+Plan.  Every case is drawn up front, reproducibly from the seed alone, and the plan goes to
+``DIR/plan.json`` with its fingerprint (:mod:`orchestration.campaign_plan` says how).
 
 A case is the base scenario with the case's values set on its components (a value replaces
 the scenario's own setting of the same parameter; ``_ft``/``_deg`` keys are taken by their SI
