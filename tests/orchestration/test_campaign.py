@@ -353,3 +353,17 @@ def test_a_case_that_raises_is_an_error_row(tmp_path, scenario_file):
     assert row["status"] == "error" and row["passed"] is False and row["case_id"] == 3
     assert "components.actuator.fmu='missing/Actuator.fmu': no such file" in row["error"]
     assert row["kept"] is True and math.isnan(row["end_time_s"])
+
+
+@pytest.mark.slow
+def test_the_first_case_of_the_shipped_robustness_campaign_passes_every_criterion(tmp_path, fmu_dir):
+    """``scenarios/thesis_mach_tracking_campaign.toml``, case 0 (2200 s, dispersed, sensor in the
+    loop) passes each of its criteria: the windows fit the scenario's phases (a band that closed
+    at the 9.5 command's own row compared the 10.5 phase's Mach number with the new command and
+    failed every case)."""
+    res = run_campaign(ROOT / "scenarios" / "thesis_mach_tracking_campaign.toml", tmp_path / "c", workers=1,
+                       cases=1, fmu_dir=fmu_dir, progress=False, plots=False)
+    assert res.done == 1 and res.errors == 0
+    (row,) = load_cases(tmp_path / "c")
+    assert row["completed"] in (True, "True") and row["failed_criteria"] in ("", None), row.get("criteria_detail")
+    assert row["passed"] in (True, "True")
