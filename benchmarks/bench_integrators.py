@@ -68,7 +68,7 @@ class Setup:
         """The actuator positions over the next interval and after it (the loop's controller)."""
         if case == "open":
             return p
-        a = self.model._atmosphere(float(x[S.ALTITUDE]))[3]
+        a = self.model.atmosphere_state(float(x[S.ALTITUDE]))[3]
         out = self.controller.evaluate(float(x[S.VELOCITY]) / a, float(x[S.PITCH_ANGLE] - x[S.ALPHA]),
                                        float(x[S.ALPHA]), float(x[S.PITCH_RATE]), float(x[S.ALTITUDE]),
                                        (float(x[S.ETA1]), float(x[S.ETA2]), float(x[S.ETA3])), 10.5, 0.0,

@@ -51,7 +51,7 @@ from hsv_components.controller.limit_aware import (CONTROLLER_PARAMETERS, DEFAUL
                                                    NO_CEILING_ALTITUDE_M, Measurement, build_controller)
 from hsv_components.controller.observer import DEFAULT_OBSERVER_BANDWIDTHS_1_S
 from hsv_components.controller.trim_offset import TrimOffset, TrimOffsetImc, solve_trim_offset
-from hsv_components.units import DEG
+from hsv_components.thesis import ELEVATOR_LIMITS_RAD, FUEL_AIR_RATIO_LIMITS, NOMINAL_ALTITUDE_M, NOMINAL_MACH
 from hsv_fmu_support.slave import HsvSlave
 from hsv_fmu_support.table import INPUTS, PARAMETERS, boolean, integer, real
 
@@ -86,7 +86,8 @@ _STEP_REALS = ("elevator_cmd_rad", "fuel_air_ratio_cmd", "alpha_ref_rad", "q_ref
 _N_STEP_REALS = len(_STEP_REALS)
 #: the law's parameters of this FMU, read in one call (checked at every state restore)
 _read_parameters = attrgetter(*CONTROLLER_PARAMETERS)
-_ELEVATOR_TRAVEL_RAD = 15.0 * DEG
+_ELEVATOR_TRAVEL_RAD = ELEVATOR_LIMITS_RAD[1]
+_PHI_LO, _PHI_HI = FUEL_AIR_RATIO_LIMITS
 _G = DEFAULT_GOVERNOR
 _L = DEFAULT_OBSERVER_BANDWIDTHS_1_S
 
@@ -98,18 +99,18 @@ class HsvImcController(HsvSlave):
                    "sign-corrected, saturation-aware, designed on the CDM fitted to the truth model; "
                    "by default limit-aware (disturbance observer, command shaping, engine limit)")
     VARIABLES = (
-        real("mach", "input", "measured Mach number [-]", start=8.89),
+        real("mach", "input", "measured Mach number [-]", start=NOMINAL_MACH),
         real("flight_path_angle_rad", "input", "measured flight-path angle gamma [rad]", start=0.0),
         real("alpha_rad", "input", "measured angle of attack [rad]", start=0.035),
         real("pitch_rate_rad_s", "input", "measured pitch rate Q [rad/s]", start=0.0),
-        real("altitude_m", "input", "measured altitude [m]", start=31701.3),
+        real("altitude_m", "input", "measured altitude [m]", start=NOMINAL_ALTITUDE_M),
         real("eta1_m", "input", "measured modal coordinate of bending mode 1 [m]", start=0.0),
         real("eta2_m", "input", "measured modal coordinate of bending mode 2 [m]", start=0.0),
         real("eta3_m", "input", "measured modal coordinate of bending mode 3 [m]", start=0.0),
         real("elevator_rad", "input", "measured elevator position (actuator output) [rad]; used by the"
              " limit-aware law's observer", start=0.18597),
         real("fuel_air_ratio", "input", "measured fuel-to-air ratio (actuator position) [-]", start=0.75),
-        real("mach_ref", "input", "Mach number command M_r [-]", start=8.89),
+        real("mach_ref", "input", "Mach number command M_r [-]", start=NOMINAL_MACH),
         real("gamma_ref_rad", "input", "flight-path angle command gamma_r [rad]", start=0.0),
         _out("elevator_cmd_rad", "elevator command of Eq. 4.82 [rad], not clipped"),
         _out("fuel_air_ratio_cmd", "fuel-to-air ratio command of step 1 [-], not clipped"),
@@ -271,7 +272,7 @@ class HsvImcController(HsvSlave):
             self.iterations = int(o[12])
             self.flags = flags
             self.elevator_cmd_beyond_limit = abs(o[0]) > _ELEVATOR_TRAVEL_RAD
-            self.fuel_air_ratio_cmd_beyond_limit = not (0.1 <= o[8] <= 1.1)
+            self.fuel_air_ratio_cmd_beyond_limit = not (_PHI_LO <= o[8] <= _PHI_HI)
             self.singular = bool(flags & _SINGULAR)
             return
         out = c.evaluate(self.mach, self.flight_path_angle_rad, self.alpha_rad, self.pitch_rate_rad_s,
@@ -286,7 +287,7 @@ class HsvImcController(HsvSlave):
         self.iterations = int(out.iterations)
         self.flags = int(out.flags)
         self.elevator_cmd_beyond_limit = abs(out.elevator_cmd_rad) > _ELEVATOR_TRAVEL_RAD
-        self.fuel_air_ratio_cmd_beyond_limit = not (0.1 <= out.fuel_air_ratio_unconstrained <= 1.1)
+        self.fuel_air_ratio_cmd_beyond_limit = not (_PHI_LO <= out.fuel_air_ratio_unconstrained <= _PHI_HI)
         self.singular = bool(out.flags & _SINGULAR)
 
     def refresh_outputs(self) -> None:

@@ -66,16 +66,14 @@ _INPUT_NAMES = tuple(n for n, _ in _MEASURED) + ("elevator_rad", "fuel_air_ratio
 _INIT = (PARAMETERS, INPUTS)
 
 
-def _default_trim() -> tuple[np.ndarray, np.ndarray]:
-    """The truth-model trim at Table 3.1 (the start values of the inputs)."""
-    from hsv_components.trim import trim
-    from hsv_components.truth_model import TruthModel
-    tr = trim(TruthModel(), mach=TABLE_3_1_MACH, altitude_m=TABLE_3_1_ALTITUDE_M,
-              gamma_rad=TABLE_3_1_GAMMA_RAD)
-    return np.array(tr.state, dtype=float), np.array(tr.input, dtype=float)
-
-
-_X0, _U0 = _default_trim()
+#: the truth model's trim at Table 3.1 (hsv_components.trim.trim of a default TruthModel at
+#: TABLE_3_1_MACH, TABLE_3_1_ALTITUDE_M, TABLE_3_1_GAMMA_RAD), bit for bit (a test checks them):
+#: the inputs' start values.  Spelled here so that importing this module solves no trim.
+TRIM_STATE_AT_DEFAULT = (2692.1484912448173, 0.035212087221421176, 0.0, TABLE_3_1_ALTITUDE_M,
+                         0.035212087221421176, 0.05207439282123504, 0.0, 0.0016388822598030841, 0.0,
+                         -0.0007727907767050867, 0.0)
+TRIM_INPUTS_AT_DEFAULT = (0.18596932466799002, 0.74825713371806)
+_X0, _U0 = np.array(TRIM_STATE_AT_DEFAULT), np.array(TRIM_INPUTS_AT_DEFAULT)
 
 
 def _out(name: str, description: str, **kw):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .units import DEG
+from .thesis import ELEVATOR_LIMITS_RAD, FUEL_AIR_RATIO_LIMITS
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,8 +46,8 @@ class ActuatorChannel:
 
 
 #: Eq. 3.7 and Table 2.1; the rate limits are off by default (the thesis's Chapter 4 has none).
-ELEVATOR = ActuatorChannel("elevator_rad", 20.0, -15.0 * DEG, 15.0 * DEG)
-FUEL_AIR_RATIO = ActuatorChannel("fuel_air_ratio", 10.0, 0.1, 1.1)
+ELEVATOR = ActuatorChannel("elevator_rad", 20.0, *ELEVATOR_LIMITS_RAD)
+FUEL_AIR_RATIO = ActuatorChannel("fuel_air_ratio", 10.0, *FUEL_AIR_RATIO_LIMITS)
 
 
 @dataclass(frozen=True, slots=True)

@@ -33,6 +33,7 @@ from .errors import HsvError
 from .params import CALIBRATION_FILE, CALIBRATION_RANGES, VehicleParameters, nominal_parameters
 from .trim import TrimResult, trim
 from .truth_model import TruthModel
+from .thesis import NOMINAL_ALTITUDE_M, NOMINAL_MACH
 from .units import DEG, FT
 
 
@@ -65,7 +66,7 @@ CHOKING_MARGIN = 0.95
 #: parameters; without it the optimum drifts along a valley to the range bounds.
 PRIOR_WEIGHT = 0.3
 TARGETS = (
-    TrimTarget("thesis Tables 3.1/4.2", 8.89, 104_007.0 * FT, 2.0397 * DEG, 10.64 * DEG, 0.7483,
+    TrimTarget("thesis Tables 3.1/4.2", NOMINAL_MACH, NOMINAL_ALTITUDE_M, 2.0397 * DEG, 10.64 * DEG, 0.7483,
                (0.4 * DEG, 1.0 * DEG, 0.05)),
     TrimTarget("thesis Table 4.1", 10.75, 98_859.0 * FT, 0.3153 * DEG, None, None,
                (0.5 * DEG, 1.0 * DEG, 0.05), weight=TABLE_4_1_WEIGHT),

@@ -42,6 +42,7 @@ import scipy.optimize
 from .atmosphere import atmosphere_function, parker_exponential_state, us1976_state
 from .errors import TrimError
 from .state import ETA, ETA_DOT, N_MODES, N_STATES, InputIndex, StateIndex
+from .thesis import ELEVATOR_LIMITS_RAD, FUEL_AIR_RATIO_LIMITS
 from .units import DEG, FT, FT2_PER_FT, LBF_PER_FT, PSF, SLUG_FT2_PER_FT, SLUG_PER_FT
 
 __all__ = [
@@ -53,10 +54,6 @@ __all__ = [
     "ELEVATOR_LIMITS_RAD", "FUEL_AIR_RATIO_LIMITS",
 ]
 
-#: Elevator range of thesis Table 2.1 [rad]: -15 deg to +15 deg.
-ELEVATOR_LIMITS_RAD: tuple[float, float] = (-15.0 * DEG, 15.0 * DEG)
-#: Fuel-to-air (equivalence) ratio range of thesis Table 2.1 [-].
-FUEL_AIR_RATIO_LIMITS: tuple[float, float] = (0.1, 1.1)
 
 # Plain-int state/input indices (from StateIndex/InputIndex) for the scalar hot paths.
 _V = int(StateIndex.VELOCITY)

@@ -112,7 +112,7 @@ def sample_truth_model(model: TruthModel, n: int = DEFAULT_SAMPLES, seed: int = 
                            "modal_force_m_s2", "mach", "altitude_m")}
     skipped: dict[str, int] = {}
     for mach, h, a, de, phi, e1, e2, e3 in z:
-        sos = model._atmosphere(h)[3]
+        sos = model.atmosphere_state(h)[3]
         x = np.zeros(N_STATES)
         x[_S.VELOCITY], x[_S.ALPHA], x[_S.ALTITUDE], x[_S.PITCH_ANGLE] = mach * sos, a, h, a
         x[_S.ETA1], x[_S.ETA2], x[_S.ETA3] = e1, e2, e3

@@ -96,6 +96,7 @@ import numpy as np
 from .constants import CP_AIR_J_KG_K, GAMMA_AIR
 from .errors import OutOfDomainError, ThermalChokingError
 from .params import VehicleParameters, default_parameters
+from .thesis import ALPHA_RANGE_RAD, ALTITUDE_RANGE_M, FUEL_AIR_RATIO_LIMITS, MACH_RANGE
 from .units import DEG, FT
 
 CHOKING_LIMIT_FILE = "choking_limit.json"
@@ -108,9 +109,6 @@ ALLOWANCE_SAFETY_FACTOR = 1.5
 #: about 3x the trim deflections; the Table 4.2 trim has eta = 0.052, 0.0016, -0.0008 m).
 ETA_BOX_M = ((-0.05, 0.25), (-0.03, 0.03), (-0.01, 0.01))
 #: Fit domain: thesis Table 2.2.
-MACH_RANGE = (8.0, 12.0)
-ALPHA_RANGE_RAD = (-5.0 * DEG, 10.0 * DEG)
-ALTITUDE_RANGE_M = (85_000.0 * FT, 135_000.0 * FT)
 #: Knot spacing of the 1/T(h) table [m].
 TEMPERATURE_TABLE_STEP_M = 500.0 * FT
 #: Total degree of the intercept polynomial P(x, y) (the evaluation is written out for it).
@@ -125,7 +123,7 @@ CORNER_FRACTION = 0.2
 #: (M, alpha) grid added to the fit sample at three bending states (worst, best, centre).
 GRID_POINTS = 11
 #: Fuel-to-air ratios at which the truth model is evaluated (affine in g(phi): two suffice).
-_PHI_SAMPLES = (0.1, 1.1)
+_PHI_SAMPLES = FUEL_AIR_RATIO_LIMITS
 _GM1H = 0.5 * (GAMMA_AIR - 1.0)
 _CONTEXT = "choking-limit fit domain (thesis Table 2.2)"
 
@@ -457,7 +455,7 @@ def sample_choking_ratio(model, mach, alpha_rad, altitude_m, eta_m) -> tuple[np.
     x = np.zeros(N_STATES)
     for i in range(n):
         h = float(altitude_m[i])
-        x[S.VELOCITY] = float(mach[i]) * model._atmosphere(h)[-1]
+        x[S.VELOCITY] = float(mach[i]) * model.atmosphere_state(h)[-1]
         x[S.ALPHA] = x[S.PITCH_ANGLE] = float(alpha_rad[i])
         x[S.ALTITUDE] = h
         x[S.ETA1], x[S.ETA2], x[S.ETA3] = (float(v) for v in eta_m[i])
@@ -583,7 +581,7 @@ def fit_choking_limit(params: VehicleParameters | None = None, n: int = DEFAULT_
             "eta_terms": ["1", "x", "y"],
             "worst_case_eta_m": worst,
         },
-        "inverse_temperature_table": _inverse_temperature_table(model._atmosphere),
+        "inverse_temperature_table": _inverse_temperature_table(model.atmosphere_state),
         "engine": eng,
         "fit_errors": {},
         "samples": {"fit_random": n, "fit_grid": 3 * ng, "validation": n, "seed": seed,

@@ -91,8 +91,8 @@ def output_matrix(model: TruthModel, trim_result: TrimResult) -> np.ndarray:
     x = trim_result.state
     h = float(x[_S.ALTITUDE])
     dh = 1.0
-    a = model._atmosphere(h)[3]
-    dadh = (model._atmosphere(h + dh)[3] - model._atmosphere(h - dh)[3]) / (2 * dh)
+    a = model.atmosphere_state(h)[3]
+    dadh = (model.atmosphere_state(h + dh)[3] - model.atmosphere_state(h - dh)[3]) / (2 * dh)
     v = float(x[_S.VELOCITY])
     c = np.zeros((2, len(x)))
     c[0, _S.VELOCITY] = 1.0 / a
@@ -130,7 +130,7 @@ def domain_bounds(model: TruthModel):
 
     def inside(x, u) -> bool:
         v = float(x[_S.VELOCITY])
-        return v > 0.0 and m_lo <= v / model._atmosphere(float(x[_S.ALTITUDE]))[3] <= m_hi
+        return v > 0.0 and m_lo <= v / model.atmosphere_state(float(x[_S.ALTITUDE]))[3] <= m_hi
 
     return lo, hi, inside
 

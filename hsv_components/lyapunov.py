@@ -129,6 +129,7 @@ from .cdm import CdmModel, coefficient_groups, compact_coefficients, compact_der
 from .controller.imc import (DEFAULT_GAINS, TABLE_4_2_ALTITUDE_M, TABLE_4_3, ImcController,
                              ImcFlag, ImcGains, closed_loop_eigenvalues, fit_driver_functions,
                              routh_check, scenario_trims)
+from .thesis import NOMINAL_MACH, SCENARIO_MACH_COMMANDS
 from .units import DEG, FT
 
 __all__ = [
@@ -162,8 +163,8 @@ class OperatingRegion:
         Altitude [m] (fixed).
     """
 
-    mach: tuple[float, float] = (8.89, 10.5)
-    mach_ref: tuple[float, float] = (8.89, 10.5)
+    mach: tuple[float, float] = (NOMINAL_MACH, SCENARIO_MACH_COMMANDS[1])
+    mach_ref: tuple[float, float] = (NOMINAL_MACH, SCENARIO_MACH_COMMANDS[1])
     gamma_rad: tuple[float, float] = (-0.5 * DEG, 0.5 * DEG)
     alpha_rad: tuple[float, float] = (-1.0 * DEG, 4.0 * DEG)
     q_rad_s: tuple[float, float] = (-2.0 * DEG, 2.0 * DEG)
@@ -947,7 +948,7 @@ GAIN_GRID: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
 def gain_search(constants: Mapping[str, Any], values: Sequence[float] = GAIN_GRID, *,
                 policy: str = "zero", cdm: CdmModel | None = None, top: int = 10,
                 linear: bool = True, local: bool = True,
-                local_mach: float = 8.89) -> dict[str, Any]:
+                local_mach: float = NOMINAL_MACH) -> dict[str, Any]:
     """Grid search over K1..K4 for a negative definite bound matrix.
 
     Parameters
@@ -1021,7 +1022,7 @@ def gain_search(constants: Mapping[str, Any], values: Sequence[float] = GAIN_GRI
 
 
 def local_gain_search(values: Sequence[float] = GAIN_GRID, variant: str = "exact", *,
-                      mach_refs: Sequence[float] = (8.89, 9.5, 10.5), cdm: CdmModel | None = None,
+                      mach_refs: Sequence[float] = (NOMINAL_MACH, SCENARIO_MACH_COMMANDS[2], SCENARIO_MACH_COMMANDS[1]), cdm: CdmModel | None = None,
                       top: int = 10) -> dict[str, Any]:
     """Grid search over K1..K4 for gains making V_dot *really* negative definite near the manifold.
 
@@ -1364,7 +1365,7 @@ def vdot_trajectories(gains: Sequence[float] = DEFAULT_GAINS, variant: str = "th
 
 
 def local_vdot_matrix(gains: Sequence[float] = DEFAULT_GAINS, variant: str = "thesis",
-                      mach_ref: float = 8.89, *, cdm: CdmModel | None = None,
+                      mach_ref: float = NOMINAL_MACH, *, cdm: CdmModel | None = None,
                       region: OperatingRegion = REGION,
                       controller_options: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The exact local quadratic form of V_dot at the closed-loop equilibrium (ideal actuators).

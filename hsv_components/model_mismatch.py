@@ -92,7 +92,7 @@ def trajectory_mismatch(result, law=None, params=None, every: int = 1) -> Mismat
         u = (float(zi[N_STATES]), float(zi[N_STATES + 1]))
         xd = tm.derivatives(0.0, x, u)
         h = float(x[_S.ALTITUDE])
-        vs = tm._atmosphere(h)[3]
+        vs = tm.atmosphere_state(h)[3]
         mach = float(x[_S.VELOCITY]) / vs
         gamma = float(x[_S.PITCH_ANGLE] - x[_S.ALPHA])
         truth = (xd[_S.VELOCITY] / vs, xd[_S.PITCH_ANGLE] - xd[_S.ALPHA], xd[_S.PITCH_RATE])

@@ -29,6 +29,8 @@ from typing import Any
 
 from .constants import (EARTH_RADIUS_M, G0_M_S2, H2_LOWER_HEATING_VALUE_J_KG,
                         H2_STOICHIOMETRIC_FUEL_AIR_RATIO)
+from .thesis import (ALPHA_RANGE_RAD, ALTITUDE_RANGE_M, ELEVATOR_LIMITS_RAD, FUEL_AIR_RATIO_LIMITS,
+                     MACH_RANGE)
 from .units import DEG, FT, SLUG_PER_FT
 
 
@@ -75,11 +77,11 @@ class VehicleParameters:
     earth_radius_m: float = EARTH_RADIUS_M
     earth_curvature: bool = True
     # --- validity (thesis Tables 2.1 and 2.2) ---
-    mach_range: tuple[float, float] = (8.0, 12.0)
-    altitude_range_m: tuple[float, float] = (85_000.0 * FT, 135_000.0 * FT)
-    alpha_range_rad: tuple[float, float] = (-5.0 * DEG, 10.0 * DEG)
-    elevator_range_rad: tuple[float, float] = (-15.0 * DEG, 15.0 * DEG)
-    fuel_air_ratio_range: tuple[float, float] = (0.1, 1.1)
+    mach_range: tuple[float, float] = MACH_RANGE
+    altitude_range_m: tuple[float, float] = ALTITUDE_RANGE_M
+    alpha_range_rad: tuple[float, float] = ALPHA_RANGE_RAD
+    elevator_range_rad: tuple[float, float] = ELEVATOR_LIMITS_RAD
+    fuel_air_ratio_range: tuple[float, float] = FUEL_AIR_RATIO_LIMITS
     # --- dispersion handles of the uncertain parameters (issue 6): multipliers, nominal 1.
     # Applied by the truth model on top of the values above (docs/truth_model.md,
     # "Dispersion multipliers"); 1.0 leaves every number bit for bit as without them.

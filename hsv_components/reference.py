@@ -52,7 +52,8 @@ from .params import VehicleParameters, default_parameters
 from .state import N_STATES, StateIndex
 from .trim import trim
 from .truth_model import TruthModel
-from .units import DEG, FT
+from .thesis import NOMINAL_ALTITUDE_M, NOMINAL_MACH
+from .units import DEG
 
 _S = StateIndex
 N_Z = N_STATES + 2
@@ -100,8 +101,8 @@ class ReferenceCase:
     """One closed-loop case: initial trim, commands, duration, controller set-up."""
 
     name: str
-    mach0: float = 8.89
-    altitude0_m: float = 104_007.0 * FT
+    mach0: float = NOMINAL_MACH
+    altitude0_m: float = NOMINAL_ALTITUDE_M
     commands: tuple[Command, ...] = (Command(0.0, 10.5), )
     stop_time_s: float = 300.0
     output_interval_s: float = 0.02
@@ -197,7 +198,7 @@ class ClosedLoop:
         positions, limited to their travel as the plant sees them)."""
         from .controller.limit_aware import Measurement
         x = z[:N_STATES]
-        a = self.plant._atmosphere(float(x[_S.ALTITUDE]))[3]
+        a = self.plant.atmosphere_state(float(x[_S.ALTITUDE]))[3]
         de = min(max(float(z[N_STATES]), self.elevator.position_min), self.elevator.position_max)
         phi = min(max(float(z[N_STATES + 1]), self.fuel.position_min), self.fuel.position_max)
         return Measurement(float(x[_S.VELOCITY]) / a, float(x[_S.PITCH_ANGLE] - x[_S.ALPHA]),
@@ -210,7 +211,7 @@ class ClosedLoop:
             out, _ = self.controller_rhs(z, cmd, t)
             return self.measurement(z).mach, out.law
         x = z[:N_STATES]
-        a = self.plant._atmosphere(float(x[_S.ALTITUDE]))[3]
+        a = self.plant.atmosphere_state(float(x[_S.ALTITUDE]))[3]
         mach = float(x[_S.VELOCITY]) / a
         gamma = float(x[_S.PITCH_ANGLE] - x[_S.ALPHA])
         out = self.controller.evaluate(mach, gamma, float(x[_S.ALPHA]), float(x[_S.PITCH_RATE]),
@@ -257,10 +258,10 @@ class ClosedLoop:
             return fun
 
         def mach_lo(t, z):
-            return z[_S.VELOCITY] / plant._atmosphere(float(z[_S.ALTITUDE]))[3] - p.mach_range[0]
+            return z[_S.VELOCITY] / plant.atmosphere_state(float(z[_S.ALTITUDE]))[3] - p.mach_range[0]
 
         def mach_hi(t, z):
-            return p.mach_range[1] - z[_S.VELOCITY] / plant._atmosphere(float(z[_S.ALTITUDE]))[3]
+            return p.mach_range[1] - z[_S.VELOCITY] / plant.atmosphere_state(float(z[_S.ALTITUDE]))[3]
         return [
             mk(lambda t, z, *a: z[_S.ALPHA] - p.alpha_range_rad[0], "alpha_rad below -5 deg"),
             mk(lambda t, z, *a: p.alpha_range_rad[1] - z[_S.ALPHA], "alpha_rad above 10 deg"),

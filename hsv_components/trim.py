@@ -106,7 +106,7 @@ def trim(model: TruthModel, *, mach: float | None = None, velocity_m_s: float | 
     if (mach is None) == (velocity_m_s is None):
         raise ValueError("trim: give exactly one of mach= or velocity_m_s=")
     t0 = time.perf_counter()
-    _, _, _, a = model._atmosphere(altitude_m)
+    _, _, _, a = model.atmosphere_state(altitude_m)
     v = velocity_m_s if velocity_m_s is not None else mach * a
     mach = v / a
     model.check_state(v, 0.5 * sum(p.alpha_range_rad), altitude_m, a)  # the condition itself

@@ -890,6 +890,22 @@ class TruthModel:
         self._k_pairs = {key: kernels.get(p.function) for key, p in PAIRS.items()} if kernels else {}
 
     # ------------------------------------------------------------------------------------
+
+    def atmosphere_state(self, altitude_m: float) -> tuple[float, float, float, float]:
+        """The state of the vehicle's atmosphere model at an altitude.
+
+        Parameters
+        ----------
+        altitude_m : float
+            Geometric altitude [m].
+
+        Returns
+        -------
+        tuple of float
+            (T [K], p [Pa], rho [kg/m^3], a [m/s]): temperature, pressure, density and speed
+            of sound of the model named by ``params.atmosphere``.
+        """
+        return self._atmosphere(altitude_m)
     def check_state(self, velocity_m_s: float, alpha_rad: float, altitude_m: float,
                     speed_of_sound_m_s: float) -> None:
         """Raise :class:`EnvelopeError` if (M, h, alpha) is outside thesis Table 2.2."""

@@ -35,15 +35,15 @@ from hsv_components.errors import OutOfDomainError
 from hsv_components.integrators import substeps
 from hsv_components.params import DISPERSION_MULTIPLIERS, VehicleParameters, default_parameters
 from hsv_components.state import STATE_NAMES, StateIndex
-from hsv_components.units import FT
+from hsv_components.thesis import NOMINAL_ALTITUDE_M, NOMINAL_MACH
 
 from .slave import HsvSlave
 from .stop_codes import stop_code
 from .table import INPUTS, PARAMETERS, VarSpec, boolean, integer, real, string
 
 #: default initial condition: thesis Tables 3.1/4.2 (M 8.89, 104,007 ft, level flight)
-DEFAULT_INIT_MACH = 8.89
-DEFAULT_INIT_ALTITUDE_M = 104_007.0 * FT
+DEFAULT_INIT_MACH = NOMINAL_MACH
+DEFAULT_INIT_ALTITUDE_M = NOMINAL_ALTITUDE_M
 #: largest allowed internal RK4 step [s]: RK4 is stable for omega h < 2.8; the third bending
 #: mode (109.1 rad/s) needs h < 0.0257 s, so 0.02 s keeps a margin
 INTERNAL_STEP_MAX_LIMIT_S = 0.02

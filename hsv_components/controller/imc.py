@@ -183,7 +183,8 @@ from ..errors import TrimError
 from ..jit import JIT_ENABLED
 from ..linear import jacobians, poles
 from ..state import N_STATES, STATE_NAMES, StateIndex
-from ..units import DEG, FT
+from ..thesis import ALPHA_RANGE_RAD, NOMINAL_ALTITUDE_M, NOMINAL_MACH, SCENARIO_MACH_COMMANDS
+from ..units import DEG
 
 __all__ = [
     "ImcGains", "TABLE_4_3", "DEFAULT_GAINS", "ImcFlag", "DriverFits", "ImcOutput",
@@ -199,12 +200,12 @@ _S = StateIndex
 # Conditions, ranges, gains
 # ----------------------------------------------------------------------------------------
 #: Flight condition of thesis Table 4.2 (initial condition of the closed-loop simulation).
-TABLE_4_2_MACH: float = 8.89
-TABLE_4_2_ALTITUDE_M: float = 104_007.0 * FT
+TABLE_4_2_MACH: float = NOMINAL_MACH
+TABLE_4_2_ALTITUDE_M: float = NOMINAL_ALTITUDE_M
 #: Mach commands of the thesis scenario (Fig. 4.6: 8.89 -> 10.5 -> 9.5).  The vehicle holds
 #: gamma_r = 0 throughout, so it stays at the Table 4.2 altitude (the check on the published
 #: model saw +20 ft / +34 ft of altitude change); their trims are taken at 104,007 ft.
-SCENARIO_MACHS: tuple[float, float, float] = (TABLE_4_2_MACH, 10.5, 9.5)
+SCENARIO_MACHS: tuple[float, float, float] = SCENARIO_MACH_COMMANDS
 
 #: Operating range of the angle of attack over which the driver functions are fitted [rad]:
 #: -1 .. 4 deg.  It contains the CDM trims of the scenario (2.25 deg at M 8.89, 1.89 deg at
@@ -218,7 +219,7 @@ OPERATING_ALPHA_RANGE_RAD: tuple[float, float] = (-1.0 * DEG, 4.0 * DEG)
 #: at 0.05 rad (one half period over the range at most).
 S2_BOUNDS_RAD: tuple[float, float] = (0.05, 1.0)
 #: Clamp of alpha_r [rad]: the truth-model envelope of thesis Table 2.2 (-5 .. 10 deg).
-ALPHA_REF_LIMITS_RAD: tuple[float, float] = (-5.0 * DEG, 10.0 * DEG)
+ALPHA_REF_LIMITS_RAD: tuple[float, float] = ALPHA_RANGE_RAD
 
 
 class ImcGains(NamedTuple):

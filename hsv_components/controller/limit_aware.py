@@ -43,12 +43,13 @@ from dataclasses import dataclass
 from enum import IntFlag
 from typing import Any, Callable, NamedTuple, Sequence
 
-from ..units import DEG, FT
+from ..units import DEG
 import numpy as np
 
 from ..engine_limits import choking_phi_max
 from ..envelope import ceiling_lookup
 from ..jit import JIT_ENABLED, compile_kernel
+from ..thesis import ALTITUDE_RANGE_M
 from .governor import (DEFAULT_GOVERNOR, CommandGovernor, GovernorFlag, GovernorSettings, _climb_rate_limit,
                        _filter, governor_advance, governor_gamma_for_law, governor_limit_commands,
                        governor_rates)
@@ -67,7 +68,7 @@ LIMIT_AWARE_ALPHA_REF_LIMITS_RAD: tuple[float, float] = (-4.0 * DEG, 8.0 * DEG)
 #: thrust reserve of the ceiling: the level trim may need at most 1.1 - this of phi
 DEFAULT_CEILING_PHI_MARGIN = 0.1
 #: the ceiling reported when there is none below it: Table 2.2's top altitude, 135,000 ft [m]
-NO_CEILING_ALTITUDE_M = 135_000.0 * FT
+NO_CEILING_ALTITUDE_M = ALTITUDE_RANGE_M[1]
 
 
 class LimitFlag(IntFlag):

@@ -60,6 +60,7 @@ import scipy.linalg
 from ..actuator import ELEVATOR, FUEL_AIR_RATIO, channel_derivative
 from ..simulation import RunStopped, integrate_with_stops
 from ..state import N_STATES, STATE_NAMES, StateIndex
+from ..thesis import NOMINAL_ALTITUDE_M, NOMINAL_FLIGHT_PATH_ANGLE_RAD, NOMINAL_MACH
 from ..units import DEG, FT
 
 _S = StateIndex
@@ -72,9 +73,9 @@ __all__ = [
 ]
 
 #: Thesis Table 3.1, the linearization condition (alpha comes from our trim, not the table).
-TABLE_3_1_MACH = 8.89
-TABLE_3_1_ALTITUDE_M = 104_007.0 * FT
-TABLE_3_1_GAMMA_RAD = 0.0
+TABLE_3_1_MACH = NOMINAL_MACH
+TABLE_3_1_ALTITUDE_M = NOMINAL_ALTITUDE_M
+TABLE_3_1_GAMMA_RAD = NOMINAL_FLIGHT_PATH_ANGLE_RAD
 #: ``"v_alpha"``: z = (V, alpha), thesis Eq. 3.3; ``"v_gamma"``: z = (V, gamma).
 PERFORMANCE_OUTPUTS = ("v_alpha", "v_gamma")
 #: Reference step of the nonlinear check: V + 100 ft/s.

@@ -215,3 +215,17 @@ def test_docs_interface_table_covers_every_variable():
         unit = unit_for_name(v.name) if v.type == "Real" else None
         if unit is not None:
             assert unit.name in units, (v.name, units)
+
+
+def test_start_values_are_the_table_3_1_trim_bit_for_bit():
+    """The trim spelled out in the FMU script (so that importing it solves none) is the truth
+    model's trim at Table 3.1, bit for bit."""
+    import hsv_lqr_controller_fmu as fmu
+    from hsv_components.controller.lqr import TABLE_3_1_ALTITUDE_M, TABLE_3_1_GAMMA_RAD, TABLE_3_1_MACH
+    from hsv_components.trim import trim
+    from hsv_components.truth_model import TruthModel
+
+    tr = trim(TruthModel(), mach=TABLE_3_1_MACH, altitude_m=TABLE_3_1_ALTITUDE_M,
+              gamma_rad=TABLE_3_1_GAMMA_RAD)
+    assert tuple(float(v) for v in tr.state) == fmu.TRIM_STATE_AT_DEFAULT
+    assert tuple(float(v) for v in tr.input) == fmu.TRIM_INPUTS_AT_DEFAULT

@@ -43,7 +43,7 @@ def trim42():
 
 def _state(model: TruthModel, mach: float, alpha_rad: float, altitude_m: float, eta_m=(0.0, 0.0, 0.0)):
     x = np.zeros(N_STATES)
-    x[S.VELOCITY] = mach * model._atmosphere(altitude_m)[-1]
+    x[S.VELOCITY] = mach * model.atmosphere_state(altitude_m)[-1]
     x[S.ALPHA] = x[S.PITCH_ANGLE] = alpha_rad
     x[S.ALTITUDE] = altitude_m
     x[S.ETA1], x[S.ETA2], x[S.ETA3] = eta_m

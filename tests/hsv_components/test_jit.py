@@ -22,7 +22,7 @@ def _random_states(model, n, seed=7):
         h = rng.uniform(88_000, 130_000) * FT
         mach = rng.uniform(8.2, 11.8)
         x = np.zeros(11)
-        x[0] = mach * model._atmosphere(h)[3]
+        x[0] = mach * model.atmosphere_state(h)[3]
         x[1] = rng.uniform(-4, 9) * DEG
         x[2] = rng.uniform(-0.1, 0.1)
         x[3] = h
@@ -70,13 +70,13 @@ def test_truth_model_kernel_raises_the_named_errors():
     fast = TruthModel(default_parameters())
     x, u = _random_states(fast, 1)[0]
     x = x.copy()
-    x[0] = 7.0 * fast._atmosphere(x[3])[3]
+    x[0] = 7.0 * fast.atmosphere_state(x[3])[3]
     with pytest.raises(EnvelopeError, match=r"mach=7 is outside the allowed range \[8, 12\]"):
         fast.derivatives(0.0, x, u)
     choking = TruthModel(default_parameters().replace(combustion_efficiency=1.0, diffuser_area_ratio=0.6))
     x2 = np.zeros(11)
     x2[3] = 85_000 * FT
-    x2[0] = 8.0 * choking._atmosphere(x2[3])[3]
+    x2[0] = 8.0 * choking.atmosphere_state(x2[3])[3]
     with pytest.raises(ThermalChokingError, match="total_temperature_ratio_to_choking"):
         choking.derivatives(0.0, x2, [0.0, 1.1])
 

@@ -19,7 +19,7 @@ S = StateIndex
 
 def state(mach=8.89, alt_ft=104_007.0, alpha_deg=2.0, eta=(0.0, 0.0, 0.0), model=None):
     model = model or TruthModel()
-    a = model._atmosphere(alt_ft * FT)[3]
+    a = model.atmosphere_state(alt_ft * FT)[3]
     x = np.zeros(N_STATES)
     x[S.VELOCITY] = mach * a
     x[S.ALPHA] = alpha_deg * DEG
@@ -90,7 +90,7 @@ def test_cowl_lip_lies_on_the_bow_shock_and_captures_the_streamtube(model):
     z_lip = model.z_cowl_m
     # on the shock line z = -x tan(beta - alpha)
     assert z_lip == pytest.approx(-ld.cowl_lip_x_m * math.tan(beta - alpha), rel=1e-12)
-    t_inf, p_inf, rho, a = model._atmosphere(x[S.ALTITUDE])
+    t_inf, p_inf, rho, a = model.atmosphere_state(x[S.ALTITUDE])
     _, m_b, pr, tr = oblique_shock(ld.mach, alpha + p.lower_forebody_angle_rad)
     rho_b = rho * pr / tr
     u_b = m_b * math.sqrt(GAMMA_AIR * R_AIR_J_KG_K * t_inf * tr)
