@@ -25,8 +25,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hsv_components.controller import ImcController, scenario_trims  # noqa: E402
-from hsv_components.controller.limit_aware import Measurement, build_controller  # noqa: E402
+from hsv_components.control.imc import ImcController, scenario_trims# noqa: E402
+from hsv_components.control.limit_aware import Measurement, build_controller# noqa: E402
 from hsv_components.jit import JIT_ENABLED  # noqa: E402
 
 

@@ -1,4 +1,4 @@
-"""Micro-benchmark of the choking limit of :mod:`hsv_components.engine_limits` (a controller calls
+"""Micro-benchmark of the choking limit of :mod:`hsv_components.operating_points.engine_limits` (a controller calls
 it at every step; the target is well under 2 us per call).
 
 Prints the median time per call [microseconds] over 5 repeats of a loop of 20,000 calls,
@@ -11,7 +11,7 @@ from __future__ import annotations
 import statistics
 import time
 
-from hsv_components.engine_limits import load_choking_limit
+from hsv_components.operating_points.engine_limits import load_choking_limit
 from hsv_components.units import DEG, FT
 
 N_CALLS = 20_000

@@ -206,8 +206,8 @@ def main(argv=None) -> int:
         from fmus.build import build_all
         paths = build_all()
 
-    from hsv_components.trim import trim
-    from hsv_components.truth_model import TruthModel
+    from hsv_components.operating_points.trim import trim
+    from hsv_components.physics.truth_model import TruthModel
     from hsv_components.units import FT
 
     with tempfile.TemporaryDirectory(prefix="bench_fmus_") as tmp:

@@ -1,4 +1,4 @@
-"""Micro-benchmark of the hot gas-dynamics functions of :mod:`hsv_components.gasdynamics`.
+"""Micro-benchmark of the hot gas-dynamics functions of :mod:`hsv_components.physics.gasdynamics`.
 
 Prints the median time per call [microseconds] over 5 repeats of a loop of 20,000
 calls, for argument sets typical of the truth model (hypersonic forebody shock,
@@ -13,7 +13,7 @@ import math
 import statistics
 import time
 
-from hsv_components import gasdynamics as gd
+from hsv_components.physics import gasdynamics as gd
 
 N_CALLS = 20_000
 N_REPEATS = 5

@@ -9,7 +9,7 @@ thesis's trim (Table 4.2: M 8.89, 104,007 ft, gamma 0), in two transients:
 * ``loop``: 10 s of the sampled-data closed loop the co-simulation runs: the thesis's IMC law
   (exact variant) commanded M_r = 10.5 from trim, evaluated at each interval start from the
   plant's state, its commands driving the first-order actuators (closed form,
-  :func:`hsv_components.actuator.step_exact`), the actuator positions held over the interval
+  :func:`hsv_components.control.actuator.step_exact`), the actuator positions held over the interval
   (the non-minimum-phase start of thesis Fig. 4.9 excites the bending modes).
 
 The global error of a run is the largest scaled difference max_k max_i |x_i - x_ref_i| / s_i
@@ -33,12 +33,12 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hsv_components.actuator import ELEVATOR, FUEL_AIR_RATIO, step_exact
-from hsv_components.controller.imc import ImcController
+from hsv_components.control.actuator import ELEVATOR, FUEL_AIR_RATIO, step_exact
+from hsv_components.control.imc import ImcController
 from hsv_components.integrators import ADAPTIVE_STATE_SCALE, PAIRS
 from hsv_components.state import StateIndex as S
-from hsv_components.trim import trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import FT
 
 SCALE = np.array(ADAPTIVE_STATE_SCALE)

@@ -5,7 +5,7 @@ compiled integrators, per call from Python, per stage of the kernel and per buil
   after an elevator step from the Table 4.2 trim at rtol 1e-8, time / evaluations
   (``stats[2]``); and ``rk4_advance`` at 2.5 ms, time / (4 x steps);
 * from Python: ``TruthModel.derivatives(0, x, u)`` and ``TruthModel.loads(x, u)``;
-* per stage (the named stages of :mod:`hsv_components.truth_model`, when the kernel has
+* per stage (the named stages of :mod:`hsv_components.physics.truth_model`, when the kernel has
   them) and per building block (atmosphere, oblique shock, turn_flow, scramjet, skin
   friction): a compiled loop of ``n`` calls at inputs that change every call, divided by n.
 
@@ -24,8 +24,8 @@ import time
 
 import numpy as np
 
-from hsv_components import truth_model as tm
-from hsv_components.trim import trim
+from hsv_components.physics import truth_model as tm
+from hsv_components.operating_points.trim import trim
 from hsv_components.units import FT
 
 
@@ -108,7 +108,7 @@ def _loop_timer(numba, fn, args, nudge, is_tuple):
 
 def _stage_cases(model, x0, u):
     """(compiled stage, its arguments at the bench state, the float argument to nudge) of every
-    stage of the kernel (:data:`hsv_components.truth_model.STAGES`), if it has them."""
+    stage of the kernel (:data:`hsv_components.physics.truth_model.STAGES`), if it has them."""
     if not hasattr(tm, "STAGES"):
         return {}
     k = tm._compiled_kernels()

@@ -1,8 +1,8 @@
 """The co-simulation master on the thesis's Mach-tracking scenario, against the monolithic reference
 (issue 13's targets), all in one run of this script.
 
-1. The reference: :func:`hsv_components.reference.simulate` of
-   :func:`~hsv_components.reference.thesis_mach_tracking` at its tight default tolerance.
+1. The reference: :func:`hsv_components.analysis.reference.simulate` of
+   :func:`~hsv_components.analysis.reference.thesis_mach_tracking` at its tight default tolerance.
 2. Side by side, ``scenarios/thesis_mach_tracking.toml`` run
    * **as shipped** (the default mode, ``variable``: Richardson step doubling with rollback,
      the plant on its default error-controlled integrator);
@@ -62,7 +62,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hsv_components import reference as ref  # noqa: E402
+from hsv_components.analysis import reference as ref# noqa: E402
 from hsv_components.state import StateIndex  # noqa: E402
 from hsv_components.units import DEG  # noqa: E402
 from orchestration.campaign import document_to_toml  # noqa: E402
@@ -196,7 +196,7 @@ def _clocked_reference():
 class TrimOffsetLaw:
     """The IMC law with a trim offset d = (d_elevator_rad, d_fuel_air_ratio): the candidates of
     the study.  The one chosen, ``"shifted"``, is the product now:
-    :mod:`hsv_components.controller.trim_offset` (the controller FMU's ``trim_offset``); the
+    :mod:`hsv_components.control.trim_offset` (the controller FMU's ``trim_offset``); the
     others (``"output"``, the washout) are kept here only to reproduce the comparison.
 
     ``mode`` ``"output"``: u = law(x, r) + d.  ``"shifted"``: the law works in shifted input
@@ -206,8 +206,8 @@ class TrimOffsetLaw:
 
     def __init__(self, d_elevator_rad: float, d_fuel_air_ratio: float, mode: str = "shifted",
                  tau_s: float | None = None, variant: str = "exact"):
-        from hsv_components.actuator import ELEVATOR, FUEL_AIR_RATIO
-        from hsv_components.controller.imc import ImcController
+        from hsv_components.control.actuator import ELEVATOR, FUEL_AIR_RATIO
+        from hsv_components.control.imc import ImcController
         self.d = (d_elevator_rad, d_fuel_air_ratio)
         self.mode, self.tau_s = mode, tau_s
         kw = {}
@@ -356,7 +356,7 @@ def main(argv=None) -> int:
             Path(args.json).write_text(json.dumps(record, indent=2, default=float))
         return 0
 
-    log(f"[2/6] reference: hsv_components.reference.simulate(thesis_mach_tracking()), first {stop:g} s")
+    log(f"[2/6] reference: hsv_components.analysis.reference.simulate(thesis_mach_tracking()), first {stop:g} s")
     case = ref.thesis_mach_tracking()
     if stop < case.stop_time_s:
         case = dataclasses.replace(case, stop_time_s=stop)

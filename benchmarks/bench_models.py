@@ -7,10 +7,10 @@ import time
 
 import numpy as np
 
-from hsv_components.cdm import cdm_derivatives
-from hsv_components.cdm_fit import fitted_cdm_model
-from hsv_components.trim import trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.design_model.cdm import cdm_derivatives
+from hsv_components.design_model.cdm_fit import fitted_cdm_model
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import FT
 
 

@@ -38,8 +38,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 STRESS = ROOT / "benchmarks" / "stress_processes.py"
 BASELINE = ("import json, fmpy, numpy, scipy.optimize, numba\n"
-            "from hsv_components.truth_model import TruthModel\n"
-            "from hsv_components.trim import trim\n"
+            "from hsv_components.physics.truth_model import TruthModel\n"
+            "from hsv_components.operating_points.trim import trim\n"
             "trim(TruthModel(), mach=8.89, altitude_m=31701.3, gamma_rad=0.0)\n"
             # what fmi2SerializeFMUstate / fmi2DeSerializeFMUstate do in Python: a JSON round trip
             "doc = {'variables': {'x': [1.5, 2, 3], 'n': 12345}, 'clock': {'steps': 7}}\n"

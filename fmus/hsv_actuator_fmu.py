@@ -1,8 +1,8 @@
 """FMU ``HsvActuator``: elevator and fuel-to-air-ratio actuators (thesis Eq. 3.6--3.7, Table 2.1).
 
-A thin adapter (STYLE G6) around :mod:`hsv_components.actuator`: two first-order channels
+A thin adapter (STYLE G6) around :mod:`hsv_components.control.actuator`: two first-order channels
 x_dot = clip(w (clip(u, x_min, x_max) - x), -r, r), advanced over each communication step in
-closed form by :func:`hsv_components.actuator.step_exact` (exact for any step size, so every
+closed form by :func:`hsv_components.control.actuator.step_exact` (exact for any step size, so every
 step lands exactly; no substeps).
 
 Inputs (held over each doStep)
@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import math
 
-from hsv_components.actuator import (ELEVATOR, FUEL_AIR_RATIO, ActuatorChannel,
-                                     channel_derivative, limited_command, step_exact)
+from hsv_components.control.actuator import (ELEVATOR, FUEL_AIR_RATIO, ActuatorChannel,
+                                             channel_derivative, limited_command, step_exact)
 from hsv_fmu_support.slave import HsvSlave
 from hsv_fmu_support.table import INPUTS, PARAMETERS, boolean, real
 

@@ -3,7 +3,7 @@
 Two laws (parameter ``limit_aware``):
 
 * ``true`` (default, beyond the thesis): the limit-aware IMC,
-  :class:`hsv_components.controller.limit_aware.LimitAwareImc` -- the thesis's law with a
+  :class:`hsv_components.control.limit_aware.LimitAwareImc` -- the thesis's law with a
   disturbance observer that matches the design model to the plant (``observer*``), command
   shaping with ceiling and floor protection (``*_limit_*``, ``altitude_*``), and the thermal
   choking boundary in step 1 (``engine_limit``).  It has internal states (the observer and the
@@ -11,7 +11,7 @@ Two laws (parameter ``limit_aware``):
   needs the actuator positions ``elevator_rad`` and ``fuel_air_ratio`` connected.
 * ``false``: the thesis's law alone (today's ``ImcController``; static, feedthrough only).
 
-A thin adapter (STYLE G6) around :class:`hsv_components.controller.imc.ImcController`,
+A thin adapter (STYLE G6) around :class:`hsv_components.control.imc.ImcController`,
 designed on the CDM fitted to the truth model.  The law is evaluated from the inputs present
 at each doStep (direct feedthrough: the outputs declare their dependency on the inputs), so a
 Gauss--Seidel master that steps the plant first gives the controller the plant's outputs at
@@ -27,7 +27,7 @@ Outputs (computed from the current inputs)
     values, not clipped -- ``elevator_cmd_beyond_limit`` / ``fuel_air_ratio_cmd_beyond_limit``
     say when they exceed Table 2.1 (the actuator limits them); ``alpha_ref_rad``,
     ``q_ref_rad_s``, ``delta_e_zeta_rad``, ``delta_e_psi_rad``, ``residual_4_79_rad``,
-    ``iterations``, ``flags`` (bit field of :class:`~hsv_components.controller.imc.ImcFlag`),
+    ``iterations``, ``flags`` (bit field of :class:`~hsv_components.control.imc.ImcFlag`),
     ``singular`` (any singular case flagged).
 Parameters
     ``k1_1_s``..``k4_1_s`` (tunable gains, default the checked defaults; Table 4.3 is (1, 7, 1,
@@ -36,7 +36,7 @@ Parameters
     thesis, default off: at initialization solve the offset d that makes the commands equal the
     plant's trim inputs ``trim_elevator_rad`` / ``trim_fuel_air_ratio`` at the measured trim,
     and run the law in CDM input coordinates, see
-    :mod:`hsv_components.controller.trim_offset`; the master links both parameters from the
+    :mod:`hsv_components.control.trim_offset`; the master links both parameters from the
     plant's trim outputs); outputs ``trim_offset_elevator_rad`` / ``trim_offset_fuel_air_ratio``
     report d (0 when off).  d is captured once, at initialization, and kept in the FMU state;
     a later gain change keeps it.
@@ -45,12 +45,13 @@ from __future__ import annotations
 
 from operator import attrgetter
 
-from hsv_components.controller.governor import DEFAULT_GOVERNOR
-from hsv_components.controller.imc import DEFAULT_GAINS, ImcController, ImcFlag
-from hsv_components.controller.limit_aware import (CONTROLLER_PARAMETERS, DEFAULT_CEILING_PHI_MARGIN,
-                                                   NO_CEILING_ALTITUDE_M, Measurement, build_controller)
-from hsv_components.controller.observer import DEFAULT_OBSERVER_BANDWIDTHS_1_S
-from hsv_components.controller.trim_offset import TrimOffset, TrimOffsetImc, solve_trim_offset
+from hsv_components.control.governor import DEFAULT_GOVERNOR
+from hsv_components.control.imc import DEFAULT_GAINS, ImcController, ImcFlag
+from hsv_components.control.limit_aware import (CONTROLLER_PARAMETERS, DEFAULT_CEILING_PHI_MARGIN,
+                                                NO_CEILING_ALTITUDE_M, Measurement,
+                                                build_controller)
+from hsv_components.control.observer import DEFAULT_OBSERVER_BANDWIDTHS_1_S
+from hsv_components.control.trim_offset import TrimOffset, TrimOffsetImc, solve_trim_offset
 from hsv_components.thesis import ELEVATOR_LIMITS_RAD, FUEL_AIR_RATIO_LIMITS, NOMINAL_ALTITUDE_M, NOMINAL_MACH
 from hsv_fmu_support.slave import HsvSlave
 from hsv_fmu_support.table import INPUTS, PARAMETERS, boolean, integer, real

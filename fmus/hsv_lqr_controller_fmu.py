@@ -1,7 +1,7 @@
 """FMU ``HsvLqrController``: the LQR baseline controller of thesis Chapter 3 (Eq. 3.1--3.17).
 
-A thin adapter (STYLE G6) around :mod:`hsv_components.controller.lqr`.  At initialization the
-law is designed from the parameters (:func:`~hsv_components.controller.lqr.design_lqr` at the
+A thin adapter (STYLE G6) around :mod:`hsv_components.control.lqr`.  At initialization the
+law is designed from the parameters (:func:`~hsv_components.control.lqr.design_lqr` at the
 truth-model trim of (``design_mach``, ``design_altitude_m``, ``design_flight_path_angle_rad``),
 thesis Table 3.1 by default), or read from ``controller_json`` (a
 :meth:`LqrController.to_dict` record, no design).  The law is evaluated from the inputs present
@@ -38,7 +38,7 @@ Parameters
     ``"v_gamma"``), ``design_mach`` [-], ``design_altitude_m`` [m],
     ``design_flight_path_angle_rad`` [rad], ``vehicle_parameters_json`` and ``flexible`` (the
     design model, as for the plant), ``bryson_maxima_json`` (a JSON object of
-    :class:`~hsv_components.controller.lqr.BrysonMaxima` fields overriding the defaults),
+    :class:`~hsv_components.control.lqr.BrysonMaxima` fields overriding the defaults),
     ``controller_json`` (non-empty: use this law instead of designing one),
     ``init_velocity_error_integral_m`` [m], ``init_angle_error_integral_rad_sec`` [rad s].
 """
@@ -48,9 +48,9 @@ import json
 
 import numpy as np
 
-from hsv_components.controller.lqr import (PERFORMANCE_OUTPUTS, TABLE_3_1_ALTITUDE_M,
-                                           TABLE_3_1_GAMMA_RAD, TABLE_3_1_MACH, BrysonMaxima,
-                                           LqrController, design_lqr)
+from hsv_components.control.lqr import (PERFORMANCE_OUTPUTS, TABLE_3_1_ALTITUDE_M,
+                                        TABLE_3_1_GAMMA_RAD, TABLE_3_1_MACH, BrysonMaxima,
+                                        LqrController, design_lqr)
 from hsv_components.state import N_STATES, StateIndex
 from hsv_fmu_support.plant import vehicle_parameters
 from hsv_fmu_support.slave import HsvSlave
@@ -66,7 +66,7 @@ _INPUT_NAMES = tuple(n for n, _ in _MEASURED) + ("elevator_rad", "fuel_air_ratio
 _INIT = (PARAMETERS, INPUTS)
 
 
-#: the truth model's trim at Table 3.1 (hsv_components.trim.trim of a default TruthModel at
+#: the truth model's trim at Table 3.1 (hsv_components.operating_points.trim.trim of a default TruthModel at
 #: TABLE_3_1_MACH, TABLE_3_1_ALTITUDE_M, TABLE_3_1_GAMMA_RAD), bit for bit (a test checks them):
 #: the inputs' start values.  Spelled here so that importing this module solves no trim.
 TRIM_STATE_AT_DEFAULT = (2692.1484912448173, 0.035212087221421176, 0.0, TABLE_3_1_ALTITUDE_M,
@@ -168,7 +168,7 @@ class HsvLqrController(HsvSlave):
         if self.performance_output not in (0, 1):
             raise ValueError(f"{self.instance_name}: performance_output={self.performance_output!r};"
                              " allowed 0 (v_alpha) or 1 (v_gamma)")
-        from hsv_components.truth_model import TruthModel
+        from hsv_components.physics.truth_model import TruthModel
         maxima_text = (self.bryson_maxima_json or "").strip()
         maxima = BrysonMaxima(**_json_object(maxima_text, "bryson_maxima_json")) if maxima_text else None
         model = TruthModel(vehicle_parameters(self.vehicle_parameters_json, self.flexible))

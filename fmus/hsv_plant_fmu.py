@@ -1,6 +1,6 @@
 """FMU ``HsvTruthModelPlant``: the truth-model plant (thesis Section 2.1, Eq. 2.1--2.6).
 
-A thin adapter (STYLE G6) around :class:`hsv_components.truth_model.TruthModel`; the
+A thin adapter (STYLE G6) around :class:`hsv_components.physics.truth_model.TruthModel`; the
 interface and the adapter logic are shared with the CDM plant
 (:mod:`hsv_fmu_support.plant`).
 
@@ -43,7 +43,7 @@ from hsv_fmu_support.table import INPUTS, PARAMETERS, real
 
 
 #: the truth model's trim inputs (elevator_rad, fuel_air_ratio) at the default initial condition
-#: (M 8.89, 104,007 ft, level; hsv_components.trim.trim), bit for bit (a test checks them): the
+#: (M 8.89, 104,007 ft, level; hsv_components.operating_points.trim.trim), bit for bit (a test checks them): the
 #: inputs' start values, so that the plant alone holds its trim
 TRIM_INPUTS_AT_DEFAULT = (0.18596932466799002, 0.74825713371806)
 
@@ -61,11 +61,11 @@ class HsvTruthModelPlant(PlantSlave):
         initial_depends_on=(PARAMETERS, INPUTS)), input_start=TRIM_INPUTS_AT_DEFAULT)
 
     def build_model(self, params):
-        from hsv_components.truth_model import TruthModel
+        from hsv_components.physics.truth_model import TruthModel
         return TruthModel(params)
 
     def trim_condition(self, mach, altitude_m, gamma_rad):
-        from hsv_components.trim import trim
+        from hsv_components.operating_points.trim import trim
         tr = trim(self._model, mach=mach, altitude_m=altitude_m, gamma_rad=gamma_rad)
         return tr.state, tr.input
 

@@ -1,7 +1,7 @@
 """FMU ``HsvSensor``: the sensors between plant and controller -- bias, seeded white noise, lag.
 
-A thin adapter (STYLE G6) around :class:`hsv_components.sensor.SensorModel`.  One channel per
-measured quantity (:data:`hsv_components.sensor.CHANNELS`: the plant's ``mach``,
+A thin adapter (STYLE G6) around :class:`hsv_components.control.sensor.SensorModel`.  One channel per
+measured quantity (:data:`hsv_components.control.sensor.CHANNELS`: the plant's ``mach``,
 ``flight_path_angle_rad``, ``alpha_rad``, ``pitch_rate_rad_s``, ``altitude_m``,
 ``velocity_m_s``, ``pitch_angle_rad``, ``eta1_m``..``eta3_m`` and the actuator's
 ``fuel_air_ratio``: every measured input of the IMC and LQR controllers).  Per channel
@@ -11,7 +11,7 @@ measured quantity (:data:`hsv_components.sensor.CHANNELS`: the plant's ``mach``,
 the lag integrated exactly over each doStep with the true value held (y = true when the time
 constant is 0), z(k) a standard normal that is a function of (``noise_seed``, channel, k) only,
 held on [k T, (k + 1) T), T = ``noise_sample_interval_s``, time from t = 0 s (counter-based
-Philox, see :mod:`hsv_components.sensor`): the outputs are a function of time and of the lag
+Philox, see :mod:`hsv_components.control.sensor`): the outputs are a function of time and of the lag
 state only, never of how the master slices time, of retaken steps or of state restores.  The
 noise's two-sided PSD is sigma^2 T (sigma = sqrt(PSD / T)).  All parameters 0 = a pass-through.
 
@@ -44,8 +44,8 @@ from __future__ import annotations
 
 from operator import attrgetter
 
-from hsv_components.sensor import (CHANNELS, DEFAULT_NOISE_SAMPLE_INTERVAL_S, ChannelErrors,
-                                   SensorModel, SensorParameters)
+from hsv_components.control.sensor import (CHANNELS, DEFAULT_NOISE_SAMPLE_INTERVAL_S, ChannelErrors,
+                                           SensorModel, SensorParameters)
 from hsv_fmu_support.plant import DEFAULT_INIT_ALTITUDE_M, DEFAULT_INIT_MACH
 from hsv_fmu_support.slave import HsvSlave
 from hsv_fmu_support.table import PARAMETERS, integer, real

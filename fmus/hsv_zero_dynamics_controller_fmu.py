@@ -1,10 +1,10 @@
 """FMU ``HsvZeroDynamicsController``: the zero-dynamics law of thesis Section 4.2 (Eq. 4.30--4.31).
 
-A thin adapter (STYLE G6) around :func:`hsv_components.zero_dynamics.zero_dynamics_law`: the
+A thin adapter (STYLE G6) around :func:`hsv_components.control.zero_dynamics.zero_dynamics_law`: the
 elevator and fuel-to-air ratio that make the compact CDM's M_dot and gamma_dot zero, i.e. that
 hold the *current* Mach number and flight-path angle (no reference: whatever M and gamma are
 measured are held), with the thesis's Eq. 4.23--4.31 re-derived with corrected signs (see that
-module's docstring), on the CDM fitted to the truth model (:func:`~hsv_components.cdm_fit.
+module's docstring), on the CDM fitted to the truth model (:func:`~hsv_components.design_model.cdm_fit.
 fitted_cdm_model`).  The law is evaluated from the inputs present at each doStep and at
 initialization (direct feedthrough: the outputs declare their dependency on the inputs the law
 uses), so a Gauss--Seidel master that steps the plant first gives the controller the plant's
@@ -49,11 +49,12 @@ from __future__ import annotations
 
 import math
 
-from hsv_components.cdm_fit import fitted_cdm_model
-from hsv_components.params import default_parameters
-from hsv_components.zero_dynamics import (DEFAULT_SINGULAR_ALPHA_RAD, LAW_STATUSES, PHI_EQUATIONS,
-                                          TABLE_4_1_ALTITUDE_M, TABLE_4_1_GAMMA_RAD, TABLE_4_1_MACH,
-                                          zero_dynamics_law)
+from hsv_components.design_model.cdm_fit import fitted_cdm_model
+from hsv_components.physics.params import default_parameters
+from hsv_components.control.zero_dynamics import (DEFAULT_SINGULAR_ALPHA_RAD, LAW_STATUSES,
+                                                  PHI_EQUATIONS, TABLE_4_1_ALTITUDE_M,
+                                                  TABLE_4_1_GAMMA_RAD, TABLE_4_1_MACH,
+                                                  zero_dynamics_law)
 from hsv_fmu_support.slave import HsvSlave
 from hsv_fmu_support.table import PARAMETERS, boolean, integer, real
 

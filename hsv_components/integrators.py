@@ -6,11 +6,11 @@ The error-controlled integrators are embedded Runge--Kutta pairs (:data:`PAIRS`)
 :func:`dopri54_advance` (Dormand--Prince 5(4), the default) and :func:`tsit54_advance`
 (Tsitouras 5(4)), both FSAL, under one step-size controller (:func:`step_factor_accepted`,
 :func:`step_factor_rejected`) and one error norm; each lands exactly on ``t + h``.  The
-truth model, the CDM and the closed-loop reference (:mod:`hsv_components.reference`) bind
+truth model, the CDM and the closed-loop reference (:mod:`hsv_components.analysis.reference`) bind
 these same functions, so the coefficients and the controller have one source.  The
 derivative ``f(k, aux, x, u, out)`` writes into ``out``; ``k`` and ``aux`` are the model's
-constant arrays (the kernel form of :mod:`hsv_components.truth_model` and
-:mod:`hsv_components.cdm`).  Compiled together with the model kernel when numba is there.
+constant arrays (the kernel form of :mod:`hsv_components.physics.truth_model` and
+:mod:`hsv_components.design_model.cdm`).  Compiled together with the model kernel when numba is there.
 
 Structure, by measurement: one routine taking any pair's tableau as arguments (loops over
 the stages) ran 2--4 % slower compiled than the unrolled Dormand--Prince code (truth model,

@@ -30,6 +30,9 @@ from enum import IntEnum
 
 
 class StateIndex(IntEnum):
+    """Positions of the truth model's states in a state vector (thesis Eq. 2.1--2.6: V, alpha, Q,
+    h, theta, then eta_i and eta_i dot).
+    """
     VELOCITY = 0
     ALPHA = 1
     PITCH_RATE = 2
@@ -44,6 +47,9 @@ class StateIndex(IntEnum):
 
 
 class InputIndex(IntEnum):
+    """Positions of the control inputs in an input vector: the elevator [rad], the fuel-to-air
+    ratio [-].
+    """
     ELEVATOR = 0
     FUEL_AIR_RATIO = 1
 

@@ -424,7 +424,7 @@ def run_metrics(cols: dict[str, np.ndarray], metadata: dict, completed: bool, st
     run's columns); empty if the scenario has no vehicle loop with M and alpha references."""
     from types import SimpleNamespace
 
-    from hsv_components.reference import tracking_metrics
+    from hsv_components.analysis.reference import tracking_metrics
     from .plots import run_series
     if "time_s" not in cols or np.asarray(cols["time_s"]).size == 0:
         return {}

@@ -6,7 +6,7 @@ Sub-commands so far (the truth model, its trim, linearization, calibration and t
   [--multiplier drag_multiplier=1.1 ...]`` (the dispersion multipliers of the truth model)
 * ``hsv-cosim linearize --mach 8.89 --altitude-ft 104007 [--json]``
 * ``hsv-cosim envelope [--json] [-o DIR] [--write]``: the trimmable envelope (trims over M x h,
-  highest trimmable altitude and ceilings per Mach; ``hsv_components/envelope.py``)
+  highest trimmable altitude and ceilings per Mach; ``hsv_components/operating_points/envelope.py``)
 * ``hsv-cosim calibrate [--write]``
 * ``hsv-cosim cdm-fit [--write]`` and ``hsv-cosim cdm-validate [--json]``
 * ``hsv-cosim report [-o DIR]``: trims, linearization, CDM fit and validation, with plots.
@@ -48,7 +48,7 @@ def _condition_args(ap: argparse.ArgumentParser) -> None:
 
 def _multiplier_arg(text: str) -> tuple[str, float]:
     """``NAME=VALUE`` of ``--multiplier`` (argparse type: a bad one is a usage error)."""
-    from hsv_components.params import DISPERSION_MULTIPLIERS
+    from hsv_components.physics.params import DISPERSION_MULTIPLIERS
     name, sep, value = text.partition("=")
     name = name.strip()
     if not sep or name not in DISPERSION_MULTIPLIERS:
@@ -64,9 +64,9 @@ def _multiplier_arg(text: str) -> tuple[str, float]:
 
 
 def _trim_from_args(args):
-    from hsv_components.params import default_parameters
-    from hsv_components.trim import trim
-    from hsv_components.truth_model import TruthModel
+    from hsv_components.physics.params import default_parameters
+    from hsv_components.operating_points.trim import trim
+    from hsv_components.physics.truth_model import TruthModel
     p = default_parameters()
     if args.rigid:
         p = p.replace(flexible=False)
@@ -106,7 +106,7 @@ def cmd_trim(args) -> int:
 
 
 def cmd_linearize(args) -> int:
-    from hsv_components.linearize import linearize
+    from hsv_components.operating_points.linearize import linearize
     model, tr = _trim_from_args(args)
     lin = linearize(model, tr)
     if args.json:
@@ -142,7 +142,7 @@ def _refuse_overwrite(args, shipped: str) -> bool:
 
 def cmd_envelope(args) -> int:
     from pathlib import Path
-    from hsv_components.envelope import trim_envelope, write_envelope
+    from hsv_components.operating_points.envelope import trim_envelope, write_envelope
     if _refuse_overwrite(args, "table hsv_components/data/envelope.json"):
         return 2
     emap = trim_envelope()
@@ -164,8 +164,8 @@ def cmd_envelope(args) -> int:
 
 
 def print_envelope_table(emap) -> None:
-    """The per-Mach limits of an :class:`~hsv_components.envelope.EnvelopeMap` (altitudes in ft)."""
-    from hsv_components.envelope import load_envelope
+    """The per-Mach limits of an :class:`~hsv_components.operating_points.envelope.EnvelopeMap` (altitudes in ft)."""
+    from hsv_components.operating_points.envelope import load_envelope
     margins = [m for m in emap.phi_margins if m > 0.0]
 
     def ft(h):
@@ -208,29 +208,29 @@ def print_envelope_table(emap) -> None:
 
 
 def cmd_calibrate(args) -> int:
-    from hsv_components import calibration
+    from orchestration.tools import calibrate
     if _refuse_overwrite(args, "calibration hsv_components/data/calibration.json"):
         return 2
-    return calibration.main((["--write"] if args.write else []) + (["--verbose"] if args.verbose else []))
+    return calibrate.main((["--write"] if args.write else []) + (["--verbose"] if args.verbose else []))
 
 
 def cmd_cdm_fit(args) -> int:
-    from hsv_components import cdm_fit
+    from orchestration.tools import cdm_fit
     if _refuse_overwrite(args, "coefficients hsv_components/data/cdm_coefficients.json"):
         return 2
     return cdm_fit.main(["--write"] if args.write else [])
 
 
 def cmd_cdm_validate(args) -> int:
-    from hsv_components import cdm_fit
+    from orchestration.tools import cdm_fit
     return cdm_fit.validate_main(["--json"] if args.json else [])
 
 
 def cmd_model_mismatch(args) -> int:
     """The design model against the truth model along the thesis scenario (both laws)."""
     import json
-    from hsv_components import reference as ref
-    from hsv_components.model_mismatch import trajectory_mismatch
+    from hsv_components.analysis import reference as ref
+    from hsv_components.analysis.model_mismatch import trajectory_mismatch
     out = {}
     for name, limit_aware in (("limit_aware", True), ("thesis_law", False)):
         case = ref.thesis_mach_tracking("exact", output_interval_s=args.interval_s, limit_aware=limit_aware)
@@ -519,7 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
                        " altitude and the ceiling (thrust reserve) per Mach",
                        description="Trim the truth model in level flight on M 8-12 (step 0.25) x"
                        " 85,000-135,000 ft (step 2,500 ft) and refine per Mach the highest trimmable"
-                       " altitude and the ceiling at the phi margins 0.05-0.2 (hsv_components/envelope.py).")
+                       " altitude and the ceiling at the phi margins 0.05-0.2 (hsv_components/operating_points/envelope.py).")
     p.add_argument("--json", action="store_true",
                    help="print the full map as strict JSON (null for a missing value) instead of the table")
     p.add_argument("-o", "--output", default=None, metavar="DIR",

@@ -16,7 +16,7 @@ from hsv_components.units import FT
 
 
 def plot_envelope(emap, path: str | Path) -> Path:
-    """Draw :class:`~hsv_components.envelope.EnvelopeMap` ``emap`` into ``path`` (PNG); returns it."""
+    """Draw :class:`~hsv_components.operating_points.envelope.EnvelopeMap` ``emap`` into ``path`` (PNG); returns it."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -1,6 +1,6 @@
 """The thesis scenario flown by the thesis's law and by the limit-aware law: one table, one figure.
 
-``hsv-cosim compare-laws [-o DIR] [--json]`` runs :func:`hsv_components.reference.thesis_mach_tracking`
+``hsv-cosim compare-laws [-o DIR] [--json]`` runs :func:`hsv_components.analysis.reference.thesis_mach_tracking`
 (Table 4.2 start, M_r 8.89 -> 10.5 -> 9.5, gamma_r 0, default gains, exact variant) through the
 monolithic reference twice -- ``limit_aware = false`` (today's law of thesis Section 4.3,
 sign-corrected and saturation-aware) and ``limit_aware = true`` (the default) -- and reports,
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from hsv_components import reference as ref
+from hsv_components.analysis import reference as ref
 from hsv_components.state import N_STATES, StateIndex
 from hsv_components.units import DEG, FT
 

@@ -2,7 +2,7 @@
 
 A command that the vehicle cannot fly (a Mach number beyond the thrust available, a climb
 into the ceiling) is flown to the limit by the controller
-(:mod:`hsv_components.controller.limit_aware`) and reported here, in the run's metadata
+(:mod:`hsv_components.control.limit_aware`) and reported here, in the run's metadata
 (``"limits"``) and in the summary the command line prints: for every limit that was active,
 how long and when, and for the end of the run which commands were not reached and why.
 """
@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from hsv_components.controller.limit_aware import LimitFlag
+from hsv_components.control.limit_aware import LimitFlag
 
 __all__ = ["limits_summary", "limits_lines"]
 

@@ -1,6 +1,6 @@
 """Plots in the thesis's units (ft, deg) like its Figs. 4.6, 4.8 and 4.9.
 
-Every function takes time histories in SI (a :class:`hsv_components.reference.ReferenceResult`
+Every function takes time histories in SI (a :class:`hsv_components.analysis.reference.ReferenceResult`
 or any object with the same fields) and writes PNG files; nothing is shown on screen.  A run
 folder's columns (``<instance>.<variable>``, :func:`orchestration.results.load_results`) become
 such an object with :func:`run_series`; :func:`plot_run` draws the scenario's figures of a run

@@ -1,7 +1,7 @@
 """``hsv-cosim reference-thesis``: the thesis's scenario through the monolithic reference.
 
-Runs :func:`hsv_components.reference.thesis_mach_tracking` with the reference's default
-integrator (the plants' Dormand--Prince 5(4), :data:`hsv_components.reference.DEFAULT_METHOD`)
+Runs :func:`hsv_components.analysis.reference.thesis_mach_tracking` with the reference's default
+integrator (the plants' Dormand--Prince 5(4), :data:`hsv_components.analysis.reference.DEFAULT_METHOD`)
 and scipy's DOP853 as the independent check, the Table 4.3 gains as their own case, and writes the metrics (JSON), the
 time histories (.npz) and plots like thesis Figs. 4.6, 4.8 and 4.9 to the output folder.
 """
@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from hsv_components import jsonio
-from hsv_components import reference as ref
+from hsv_components.analysis import reference as ref
 from orchestration import plots
 
 

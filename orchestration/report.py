@@ -13,13 +13,14 @@ from pathlib import Path
 import numpy as np
 
 from hsv_components import jsonio
-from hsv_components.cdm import forces
-from hsv_components.cdm_fit import fitted_cdm_model, print_table, validate
-from hsv_components.linearize import linearize
-from hsv_components.params import default_parameters, load_calibration
+from hsv_components.design_model.cdm import forces
+from hsv_components.design_model.cdm_fit import fitted_cdm_model, validate
+from orchestration.tools.cdm_fit import print_table
+from hsv_components.operating_points.linearize import linearize
+from hsv_components.physics.params import default_parameters, load_calibration
 from hsv_components.state import StateIndex
-from hsv_components.trim import trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import DEG, FT
 
 

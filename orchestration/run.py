@@ -271,8 +271,8 @@ def initial_condition_problems(sc: Scenario) -> list[str]:
     is reported with the binding limit and the highest trimmable altitude at that Mach
     (:func:`hsv_components.envelope.explain_untrimmable`).  Parameters of a wrong type are left
     to the check against the FMU (nothing is coerced here either)."""
-    from hsv_components.envelope import explain_untrimmable
-    from hsv_components.params import DISPERSION_MULTIPLIERS
+    from hsv_components.operating_points.envelope import explain_untrimmable
+    from hsv_components.physics.params import DISPERSION_MULTIPLIERS
 
     def number(v) -> bool:
         return isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -574,7 +574,7 @@ def _limits(columns: dict, sc: Scenario) -> dict:
 _REFERENCE_PLANT_PARAMETERS = ("init_mode", "init_mach", "init_altitude_m", "init_flight_path_angle_rad",
                                "internal_step_max_s")
 def _reference_controller_parameters() -> tuple[str, ...]:
-    from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS
+    from hsv_components.control.limit_aware import CONTROLLER_PARAMETERS
     return tuple(CONTROLLER_PARAMETERS) + ("trim_offset",)
 
 
@@ -601,8 +601,8 @@ def reference_setup(sc: Scenario, source: str):
     ScenarioError
         Listing every setting the reference cannot reproduce.
     """
-    from hsv_components.controller.imc import DEFAULT_GAINS, ImcController
-    from hsv_components.reference import Command, ReferenceCase
+    from hsv_components.control.imc import DEFAULT_GAINS, ImcController
+    from hsv_components.analysis.reference import Command, ReferenceCase
 
     probs = []
     kinds: dict[str, list[str]] = {}
@@ -673,7 +673,7 @@ def reference_setup(sc: Scenario, source: str):
                              rate_at("gamma_ref_rad", t)) for t in breaks)
     gains = tuple(float(ctrl_p.get(f"k{j}_1_s", DEFAULT_GAINS[j - 1])) for j in (1, 2, 3, 4))
     variant = "thesis" if int(ctrl_p.get("variant", 0)) == 1 else "exact"
-    from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS, build_controller
+    from hsv_components.control.limit_aware import CONTROLLER_PARAMETERS, build_controller
     settings = {k: v for k, v in ctrl_p.items() if k in CONTROLLER_PARAMETERS}
     limit_aware = bool(settings.get("limit_aware", CONTROLLER_PARAMETERS["limit_aware"]))
     if limit_aware and bool(ctrl_p.get("trim_offset", False)):
@@ -689,7 +689,7 @@ def reference_setup(sc: Scenario, source: str):
                          output_interval_s=sc.outputs.interval_s, gains=gains, variant=variant,
                          limit_aware=limit_aware)
     if bool(ctrl_p.get("trim_offset", False)):
-        from hsv_components.reference import with_trim_offset
+        from hsv_components.analysis.reference import with_trim_offset
         controller = with_trim_offset(case, controller)
     return case, controller, names
 
@@ -720,7 +720,7 @@ def run_reference(path: str | Path, out_dir: str | Path, method: str = "dopri54"
     starts and when it ends.  The reference returns its rows only when it ends (a model error
     ends it with the rows computed before; a Ctrl-C keeps nothing of it: ``interrupted``, with
     the reason in the metadata); any other exception is recorded and raised."""
-    from hsv_components.reference import simulate
+    from hsv_components.analysis.reference import simulate
     sc, digest = load_scenario(path)
     case, controller, names = reference_setup(sc, str(path))
     out = prepare_output_dir(out_dir)

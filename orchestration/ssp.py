@@ -22,7 +22,7 @@ What SSP cannot say, and what the export does instead:
   ``init_elevator_rad``/``init_fuel_air_ratio`` parameters, so a run starts on the trim).  An
   SSP connection joins an output to an input during the run; it cannot feed an output computed
   at initialization into a parameter.  The export computes the plant's trim in Python
-  (``hsv_components.trim.trim`` for the truth-model plant, ``hsv_components.cdm.trim_cdm`` for
+  (``hsv_components.operating_points.trim.trim`` for the truth-model plant, ``hsv_components.design_model.cdm.trim_cdm`` for
   the CDM plant, at the plant's ``init_mach``/``init_altitude_m``/``init_flight_path_angle_rad``
   with its ``vehicle_parameters_json``/``flexible``, exactly as the plant FMU does) and writes
   the values into the actuator's parameter set (``description`` says where they come from).
@@ -173,25 +173,25 @@ def _plant_trim(kind: str, values: dict[str, Any]) -> tuple[float, float, str]:
                          " (their start values)")
     if mode != 0:
         raise ValueError(f"plant init_mode={mode!r}: allowed 0 (trim) or 1 (explicit state)")
-    from hsv_components.params import DISPERSION_MULTIPLIERS
+    from hsv_components.physics.params import DISPERSION_MULTIPLIERS
     params = vehicle_parameters(values["vehicle_parameters_json"], bool(values["flexible"]),
                                 {n: float(values[n]) for n in DISPERSION_MULTIPLIERS if n in values})
     mach, h, gamma = (float(values["init_mach"]), float(values["init_altitude_m"]),
                       float(values["init_flight_path_angle_rad"]))
     cond = f"init_mach={mach!r}, init_altitude_m={h!r}, init_flight_path_angle_rad={gamma!r}"
     if kind == "plant":
-        from hsv_components.trim import trim
-        from hsv_components.truth_model import TruthModel
+        from hsv_components.operating_points.trim import trim
+        from hsv_components.physics.truth_model import TruthModel
         tr = trim(TruthModel(params), mach=mach, altitude_m=h, gamma_rad=gamma)
         u = tr.input
-        how = f"hsv_components.trim.trim of the truth model at {cond}"
+        how = f"hsv_components.operating_points.trim.trim of the truth model at {cond}"
     else:
-        from hsv_components.cdm import trim_cdm
-        from hsv_components.cdm_fit import fitted_cdm_model
+        from hsv_components.design_model.cdm import trim_cdm
+        from hsv_components.design_model.cdm_fit import fitted_cdm_model
         model = fitted_cdm_model(params)
         tr = trim_cdm(model, mach * model.atmosphere_state(h)[3], h, gamma)
         u = tr.u
-        how = f"hsv_components.cdm.trim_cdm of the fitted CDM at {cond}"
+        how = f"hsv_components.design_model.cdm.trim_cdm of the fitted CDM at {cond}"
     return float(u[0]), float(u[1]), how
 
 

@@ -33,7 +33,8 @@ import numpy as np
 
 from hsv_components.errors import OutOfDomainError
 from hsv_components.integrators import substeps
-from hsv_components.params import DISPERSION_MULTIPLIERS, VehicleParameters, default_parameters
+from hsv_components.physics.params import (DISPERSION_MULTIPLIERS, VehicleParameters,
+                                           default_parameters)
 from hsv_components.state import STATE_NAMES, StateIndex
 from hsv_components.thesis import NOMINAL_ALTITUDE_M, NOMINAL_MACH
 
@@ -187,7 +188,7 @@ def plant_variables(model_kind: str, choking: VarSpec | None,
                       + " (init_mode 1)", start=_EXPLICIT_START.get(name, 0.0), min=lo, max=hi))
     v += [
         string("vehicle_parameters_json", "parameter", "empty: the calibrated vehicle parameter"
-               " set (hsv_components.params.default_parameters); else a JSON object of"
+               " set (hsv_components.physics.params.default_parameters); else a JSON object of"
                " VehicleParameters fields (SI) that override it, e.g. {\"mass_kg_m\": 3000}",
                start=""),
         boolean("flexible", "parameter", "True: the three bending modes are simulated; False:"
@@ -219,7 +220,7 @@ def vehicle_parameters(json_text: str, flexible: bool,
                        multipliers: dict[str, float] | None = None) -> VehicleParameters:
     """The calibrated parameter record with the JSON overrides and ``flexible`` applied, then the
     dispersion ``multipliers`` (plant parameters of the names in
-    :data:`~hsv_components.params.DISPERSION_MULTIPLIERS`) multiplied onto the record's values."""
+    :data:`~hsv_components.physics.params.DISPERSION_MULTIPLIERS`) multiplied onto the record's values."""
     scale = dict(multipliers or {})
     for name, k in scale.items():
         if name not in DISPERSION_MULTIPLIERS:

@@ -7,7 +7,7 @@ unit once in ``<UnitDefinitions>`` with its SI base-unit exponents (FMI 2.0 sect
 
 Per-unit-width quantities of the 2-D vehicle model: ``_N_m`` is a force per unit width
 (N/m) and ``_N_m_m`` a moment per unit width (N m/m), as in
-:class:`hsv_components.truth_model.TruthModelLoads`.  Names without a known suffix
+:class:`hsv_components.physics.truth_model.TruthModelLoads`.  Names without a known suffix
 (``mach``, ``fuel_air_ratio``, ``choking_ratio``) are dimensionless and get no unit.
 """
 from __future__ import annotations

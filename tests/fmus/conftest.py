@@ -156,9 +156,9 @@ _LIBRARY_PROBLEM = (
 @pytest.fixture(scope="session")
 def library_problem() -> str | None:
     """None, or why the library's compiled stepping is broken in this environment."""
-    from hsv_components.cdm import cdm_advance
-    from hsv_components.cdm_fit import fitted_cdm_model
-    from hsv_components.truth_model import TruthModel
+    from hsv_components.design_model.cdm import cdm_advance
+    from hsv_components.design_model.cdm_fit import fitted_cdm_model
+    from hsv_components.physics.truth_model import TruthModel
     x = np.array([2692.0, 0.035, 0.0, 31701.0, 0.035, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     u = np.array([0.19, 0.75])
     try:
@@ -181,8 +181,8 @@ def _fail_early_on_a_broken_library(request):
 @pytest.fixture(scope="session")
 def truth_trim():
     """The truth-model trim at the plant FMU's default condition (M 8.89, 104,007 ft, level)."""
-    from hsv_components.trim import trim
-    from hsv_components.truth_model import TruthModel
+    from hsv_components.operating_points.trim import trim
+    from hsv_components.physics.truth_model import TruthModel
     from hsv_fmu_support.plant import DEFAULT_INIT_ALTITUDE_M, DEFAULT_INIT_MACH
     model = TruthModel()
     tr = trim(model, mach=DEFAULT_INIT_MACH, altitude_m=DEFAULT_INIT_ALTITUDE_M, gamma_rad=0.0)

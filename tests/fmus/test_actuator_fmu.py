@@ -9,7 +9,7 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 
-from hsv_components.actuator import ELEVATOR, FUEL_AIR_RATIO, step_exact
+from hsv_components.control.actuator import ELEVATOR, FUEL_AIR_RATIO, step_exact
 from hsv_components.units import DEG
 
 from conftest import ACTUATOR

@@ -8,8 +8,8 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 
-from hsv_components.cdm import cdm_advance, forces, trim_cdm
-from hsv_components.cdm_fit import fitted_cdm_model
+from hsv_components.design_model.cdm import cdm_advance, forces, trim_cdm
+from hsv_components.design_model.cdm_fit import fitted_cdm_model
 from hsv_components.state import STATE_NAMES, StateIndex
 from hsv_components.units import DEG
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from hsv_components.controller.imc import ImcController, TABLE_4_3
-from hsv_components.controller.limit_aware import LimitFlag, Measurement, build_controller
+from hsv_components.control.imc import ImcController, TABLE_4_3
+from hsv_components.control.limit_aware import LimitFlag, Measurement, build_controller
 
 IMC = "HsvImcController"
 pytestmark = pytest.mark.integration
@@ -93,7 +93,7 @@ def test_state_restore_is_bit_identical_and_gains_are_tunable(open_fmu, truth_tr
 def test_trim_offset_makes_the_first_commands_the_trim_inputs(open_fmu, truth_trim):
     """With trim_offset the FMU solves the offset at initialization (from the trim inputs it is
     given) and keeps it through steps and a state restore; the library gives the same offset."""
-    from hsv_components.controller.trim_offset import solve_trim_offset
+    from hsv_components.control.trim_offset import solve_trim_offset
     tr = truth_trim[1]
     ins = _inputs(truth_trim, 10.5)  # the first command already asks for a new Mach: d ignores it
     h = open_fmu(IMC).initialize(limit_aware=False, trim_offset=True, trim_elevator_rad=float(tr.elevator_rad),

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from hsv_components.controller.lqr import LqrController, design_lqr
+from hsv_components.control.lqr import LqrController, design_lqr
 from hsv_components.state import N_STATES, StateIndex
 
 LQR = "HsvLqrController"
@@ -221,9 +221,9 @@ def test_start_values_are_the_table_3_1_trim_bit_for_bit():
     """The trim spelled out in the FMU script (so that importing it solves none) is the truth
     model's trim at Table 3.1, bit for bit."""
     import hsv_lqr_controller_fmu as fmu
-    from hsv_components.controller.lqr import TABLE_3_1_ALTITUDE_M, TABLE_3_1_GAMMA_RAD, TABLE_3_1_MACH
-    from hsv_components.trim import trim
-    from hsv_components.truth_model import TruthModel
+    from hsv_components.control.lqr import TABLE_3_1_ALTITUDE_M, TABLE_3_1_GAMMA_RAD, TABLE_3_1_MACH
+    from hsv_components.operating_points.trim import trim
+    from hsv_components.physics.truth_model import TruthModel
 
     tr = trim(TruthModel(), mach=TABLE_3_1_MACH, altitude_m=TABLE_3_1_ALTITUDE_M,
               gamma_rad=TABLE_3_1_GAMMA_RAD)

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from hsv_components.params import DISPERSION_MULTIPLIERS, default_parameters
+from hsv_components.physics.params import DISPERSION_MULTIPLIERS, default_parameters
 from hsv_components.state import STATE_NAMES
-from hsv_components.trim import trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import TruthModel
 
 from conftest import CDM_PLANT, PLANT
 

@@ -10,8 +10,8 @@ from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from hsv_components.sensor import (CHANNEL_NAMES, CHANNELS, channel_index, sample_index,
-                                   standard_normal_samples)
+from hsv_components.control.sensor import (CHANNEL_NAMES, CHANNELS, channel_index, sample_index,
+                                           standard_normal_samples)
 from hsv_components.units import DEG, FT
 
 pytestmark = pytest.mark.integration
@@ -108,7 +108,7 @@ def test_seeded_noise_is_reproducible_across_instances_and_follows_the_library(o
     assert a == b
     c = run(18, steps)
     assert all(x[1] != y[1] and x[2] != y[2] for x, y in zip(a, c))
-    for t, mach, alt in a:  # sigma * z(seed, channel, k(t)) of hsv_components.sensor
+    for t, mach, alt in a:  # sigma * z(seed, channel, k(t)) of hsv_components.control.sensor
         z = standard_normal_samples(17, sample_index(t, 0.01))
         assert mach == TRUE["mach"] + 1e-3 * z[channel_index("mach")]
         assert alt == TRUE["altitude_m"] + 10 * FT * z[channel_index("altitude_m")]

@@ -9,9 +9,9 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from hsv_components.cdm_fit import fitted_cdm_model
+from hsv_components.design_model.cdm_fit import fitted_cdm_model
 from hsv_components.units import DEG
-from hsv_components.zero_dynamics import TABLE_4_1_ALTITUDE_M, zero_dynamics_law
+from hsv_components.control.zero_dynamics import TABLE_4_1_ALTITUDE_M, zero_dynamics_law
 
 ZD = "HsvZeroDynamicsController"
 pytestmark = pytest.mark.integration

@@ -22,10 +22,10 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from hsv_components.controller import scenario_trims  # noqa: E402
-from hsv_components.controller.imc import ImcController  # noqa: E402
-from hsv_components.controller.limit_aware import Measurement, build_controller  # noqa: E402
-from hsv_components.controller.trim_offset import solve_trim_offset  # noqa: E402
+from hsv_components.control.imc import scenario_trims# noqa: E402
+from hsv_components.control.imc import ImcController# noqa: E402
+from hsv_components.control.limit_aware import Measurement, build_controller# noqa: E402
+from hsv_components.control.trim_offset import solve_trim_offset# noqa: E402
 from hsv_components.units import DEG, FT  # noqa: E402
 
 FIXTURE = Path(__file__).parent / "data" / "imc_trajectories.npz"

@@ -46,7 +46,7 @@ TRIMS = ((8.2, 86_000.0, 0.0), (8.89, 104_007.0, 0.0), (9.5, 100_000.0, 0.01),
 
 
 def loads_as_list(ld) -> list[float]:
-    """The 20 loads of a :class:`~hsv_components.truth_model.TruthModelLoads`, recorded order."""
+    """The 20 loads of a :class:`~hsv_components.physics.truth_model.TruthModelLoads`, recorded order."""
     return [ld.thrust_N_m, ld.lift_N_m, ld.drag_N_m, ld.pitch_moment_N_m_m, *ld.modal_force_m_s2,
             ld.mach, ld.dynamic_pressure_Pa, ld.speed_of_sound_m_s, ld.bow_shock_angle_rad,
             ld.cowl_lip_x_m, ld.capture_height_m, ld.mass_flow_kg_s_m, ld.choking_ratio,
@@ -63,15 +63,15 @@ def unhex(values) -> np.ndarray:
 
 
 def model_for(variant: str, jit=None):
-    from hsv_components.params import default_parameters
-    from hsv_components.truth_model import TruthModel
+    from hsv_components.physics.params import default_parameters
+    from hsv_components.physics.truth_model import TruthModel
     return TruthModel(default_parameters().replace(**VARIANTS[variant]), jit=jit)
 
 
 def record() -> dict:
     """Evaluate the current kernel over the golden cases (see the module docstring)."""
     from hsv_components.errors import OutOfDomainError, TrimError
-    from hsv_components.trim import trim
+    from hsv_components.operating_points.trim import trim
     from hsv_components.units import FT
     rng = np.random.default_rng(2026)
     cases, transients = [], []

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, strategies as st
 from scipy.integrate import solve_ivp
 
-from hsv_components.actuator import (ELEVATOR, FUEL_AIR_RATIO, channel_derivative, limited_command,
-                                     step_exact)
+from hsv_components.control.actuator import (ELEVATOR, FUEL_AIR_RATIO, channel_derivative,
+                                             limited_command, step_exact)
 from hsv_components.units import DEG
 
 

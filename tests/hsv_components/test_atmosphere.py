@@ -1,4 +1,4 @@
-"""Tests of hsv_components.atmosphere: US Standard Atmosphere 1976 and the Parker exponential.
+"""Tests of hsv_components.physics.atmosphere: US Standard Atmosphere 1976 and the Parker exponential.
 
 Oracles
 -------
@@ -15,7 +15,7 @@ import math
 
 import pytest
 
-from hsv_components import atmosphere as atm
+from hsv_components.physics import atmosphere as atm
 from hsv_components.errors import OutOfDomainError
 from hsv_components.units import FT, SLUG_PER_FT3
 

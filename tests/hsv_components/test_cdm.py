@@ -1,4 +1,4 @@
-"""Tests of hsv_components.cdm: the control design model of thesis Section 2.2.
+"""Tests of hsv_components.design_model.cdm: the control design model of thesis Section 2.2.
 
 Reference numbers ("the facts" below) are the rigid CDM table of Parker et al. (2007, J. Guid.
 Control Dyn. 30(3)) as coded in public MATLAB transcriptions -- S1 = GitHub
@@ -16,11 +16,13 @@ import math
 import numpy as np
 import pytest
 
-from hsv_components import cdm, units
-from hsv_components.cdm import (CdmCoefficients, CdmModel, cdm_derivatives,
-                                coefficient_groups, compact_coefficients, compact_derivatives,
-                                fit_cdm, forces, modal_forces, parker_2007_coefficients,
-                                parker_2007_model, parker_2007_vehicle, trim_cdm)
+from hsv_components.design_model import cdm
+from hsv_components import units
+from hsv_components.design_model.cdm import (CdmCoefficients, CdmModel, cdm_derivatives,
+                                             coefficient_groups, compact_coefficients,
+                                             compact_derivatives, fit_cdm, forces, modal_forces,
+                                             parker_2007_coefficients, parker_2007_model,
+                                             parker_2007_vehicle, trim_cdm)
 from hsv_components.constants import EARTH_RADIUS_M
 from hsv_components.errors import TrimError
 from hsv_components.linear import jacobians, poles, transmission_zeros

@@ -4,12 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hsv_components.cdm import CdmCoefficients, cdm_derivatives
-from hsv_components.cdm_fit import (fit_truth_model_cdm, fitted_cdm_model, load_cdm_record,
-                                    validate)
-from hsv_components.params import default_parameters
-from hsv_components.trim import trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.design_model.cdm import CdmCoefficients, cdm_derivatives
+from hsv_components.design_model.cdm_fit import (fit_truth_model_cdm, fitted_cdm_model,
+                                                 load_cdm_record, validate)
+from hsv_components.physics.params import default_parameters
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import DEG, FT
 
 

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from hsv_components.cdm import CdmCoefficients, forces, trim_cdm
-from hsv_components.cdm_fit import fitted_cdm_model, load_cdm_record
-from hsv_components.params import (DISPERSION_MULTIPLIERS, PROVENANCE, VehicleParameters,
-                                   default_parameters, nominal_parameters)
+from hsv_components.design_model.cdm import CdmCoefficients, forces, trim_cdm
+from hsv_components.design_model.cdm_fit import fitted_cdm_model, load_cdm_record
+from hsv_components.physics.params import (DISPERSION_MULTIPLIERS, PROVENANCE, VehicleParameters,
+                                           default_parameters, nominal_parameters)
 from hsv_components.state import StateIndex
-from hsv_components.trim import trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import DEG, FT
 
 S = StateIndex

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from hsv_components.errors import OutOfDomainError
-from hsv_components.trim import trim
-from hsv_components.truth_model import ADAPTIVE_STATE_SCALE, TruthModel
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import ADAPTIVE_STATE_SCALE, TruthModel
 
 SCALE = np.array(ADAPTIVE_STATE_SCALE)
 
@@ -70,8 +70,8 @@ def test_leaving_the_domain_raises_the_named_error_and_bad_arguments_are_refused
 
 
 def test_the_cdm_uses_the_same_integrator():
-    from hsv_components.cdm import cdm_advance, cdm_advance_adaptive
-    from hsv_components.cdm_fit import fitted_cdm_model
+    from hsv_components.design_model.cdm import cdm_advance, cdm_advance_adaptive
+    from hsv_components.design_model.cdm_fit import fitted_cdm_model
     model = fitted_cdm_model()
     x0 = np.array([2692.0, 0.035, 0.0, 31701.0, 0.035, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     u = np.array([0.19, 0.75])

@@ -1,4 +1,4 @@
-"""Thermal-choking boundary phi_max(M, alpha, h) (hsv_components.engine_limits) against the truth model:
+"""Thermal-choking boundary phi_max(M, alpha, h) (hsv_components.operating_points.engine_limits) against the truth model:
 the structure the fit relies on, the shipped fit reproduces, conservative on fresh points, binding
 at high alpha, not binding at the Table 4.2 trim, named errors."""
 from __future__ import annotations
@@ -8,15 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from hsv_components.cdm_fit import ETA_SAMPLE_RANGE_M
-from hsv_components.engine_limits import (DEFAULT_MARGIN, ETA_BOX_M, ChokingLimit, fit_choking_limit,
-                                          load_choking_limit, load_choking_limit_record,
-                                          sample_choking_ratio)
+from hsv_components.design_model.cdm_fit import ETA_SAMPLE_RANGE_M
+from hsv_components.operating_points.engine_limits import (DEFAULT_MARGIN, ETA_BOX_M, ChokingLimit,
+                                                           fit_choking_limit, load_choking_limit,
+                                                           load_choking_limit_record,
+                                                           sample_choking_ratio)
 from hsv_components.errors import OutOfDomainError, ThermalChokingError
-from hsv_components.params import default_parameters
+from hsv_components.physics.params import default_parameters
 from hsv_components.state import N_STATES, StateIndex
-from hsv_components.trim import trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import DEG, FT
 
 S = StateIndex
@@ -85,7 +86,7 @@ def test_truth_model_structure_the_fit_relies_on(model):
 def test_shipped_fit_is_reproduced_by_a_fresh_fit():
     rec = load_choking_limit_record()
     assert rec["truth_model_parameters"] == default_parameters().to_dict(), \
-        "the calibration changed: refit with 'python -m hsv_components.engine_limits --write'"
+        "the calibration changed: refit with 'python -m orchestration.tools.choking_limit --write'"
     smp = rec["samples"]
     fresh = fit_choking_limit(n=smp["fit_random"], seed=smp["seed"], margin=rec["margin"],
                               corner_fraction=smp["corner_fraction"])

@@ -1,4 +1,4 @@
-"""The trimmable envelope (hsv_components/envelope.py): the map, the refined limits, the shipped
+"""The trimmable envelope (hsv_components/operating_points/envelope.py): the map, the refined limits, the shipped
 table and its cheap lookup, the reasons a condition does not trim, and linearization on the
 envelope's boundary.  Real truth model throughout."""
 from __future__ import annotations
@@ -10,16 +10,18 @@ import timeit
 import numpy as np
 import pytest
 
-from hsv_components.envelope import (GRID_ALTITUDES_FT, GRID_MACHS, PHI_MARGINS, CeilingTable, EnvelopeMap,
-                                     binding_limit, ceiling_altitude_m, ceiling_table, envelope_path,
-                                     explain_untrimmable, highest_trimmable_altitude_m, load_envelope,
-                                     mach_limits, parameters_digest, trim_envelope)
+from hsv_components.operating_points.envelope import (GRID_ALTITUDES_FT, GRID_MACHS, PHI_MARGINS,
+                                                      CeilingTable, EnvelopeMap, binding_limit,
+                                                      ceiling_altitude_m, ceiling_table,
+                                                      envelope_path, explain_untrimmable,
+                                                      highest_trimmable_altitude_m, load_envelope,
+                                                      mach_limits, parameters_digest, trim_envelope)
 from hsv_components.errors import EnvelopeError, InputLimitError, TrimError
 from hsv_components.linear import jacobians
-from hsv_components.linearize import TYPICAL_MAGNITUDES, linearize
-from hsv_components.params import default_parameters
-from hsv_components.trim import trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.operating_points.linearize import TYPICAL_MAGNITUDES, linearize
+from hsv_components.physics.params import default_parameters
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import DEG, FT
 
 #: thesis Table 4.2 (and 3.1): M 8.89, 104,007 ft, level flight

@@ -1,4 +1,4 @@
-"""Tests of hsv_components.gasdynamics: table values, identities, properties, bad inputs.
+"""Tests of hsv_components.physics.gasdynamics: table values, identities, properties, bad inputs.
 
 Oracles
 -------
@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hsv_components import gasdynamics as gd
+from hsv_components.physics import gasdynamics as gd
 from hsv_components.errors import (
     DetachedShockError,
     OutOfDomainError,

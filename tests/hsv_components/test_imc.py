@@ -1,4 +1,4 @@
-"""IMC controller of thesis Section 4.3 (hsv_components.controller.imc) on the fitted CDM.
+"""IMC controller of thesis Section 4.3 (hsv_components.control.imc) on the fitted CDM.
 
 What is checked, and to what accuracy:
 
@@ -30,13 +30,13 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.optimize import fsolve
 
-from hsv_components.cdm import (CdmModel, cdm_derivatives, coefficient_groups,
-                                compact_coefficients, compact_derivatives, parker_2007_model,
-                                trim_cdm)
-from hsv_components.cdm_fit import fitted_cdm_model
-from hsv_components.controller import (DEFAULT_GAINS, TABLE_4_3, ImcController, ImcFlag,
-                                       ImcOutput, closed_loop_eigenvalues, driver_fit_report,
-                                       fit_driver_functions, routh_check, scenario_trims)
+from hsv_components.design_model.cdm import (CdmModel, cdm_derivatives, coefficient_groups,
+                                             compact_coefficients, compact_derivatives,
+                                             parker_2007_model, trim_cdm)
+from hsv_components.design_model.cdm_fit import fitted_cdm_model
+from hsv_components.control.imc import (DEFAULT_GAINS, TABLE_4_3, ImcController, ImcFlag, ImcOutput,
+                                        closed_loop_eigenvalues, driver_fit_report,
+                                        fit_driver_functions, routh_check, scenario_trims)
 from hsv_components.state import StateIndex
 from hsv_components.units import DEG, FT
 

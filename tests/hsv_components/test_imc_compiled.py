@@ -17,9 +17,9 @@ import math
 import numpy as np
 import pytest
 
-from hsv_components.controller import scenario_trims
-from hsv_components.controller.imc import ImcController, ImcFlag
-from hsv_components.controller.limit_aware import LimitFlag, Measurement, build_controller
+from hsv_components.control.imc import scenario_trims
+from hsv_components.control.imc import ImcController, ImcFlag
+from hsv_components.control.limit_aware import LimitFlag, Measurement, build_controller
 from hsv_components.errors import EnvelopeError, OutOfDomainError
 from hsv_components.jit import JIT_ENABLED
 
@@ -142,8 +142,8 @@ def test_no_elevator_authority_is_flagged_the_same_compiled(trim):
 def test_a_custom_ceiling_or_engine_limit_runs_in_python_with_the_same_law(trim):
     """Objects other than the shipped tables are called from Python (the law stays compiled
     where it can: here the ImcController, not the limit-aware step)."""
-    from hsv_components.controller.limit_aware import LimitAwareImc
-    from hsv_components.envelope import ceiling_table
+    from hsv_components.control.limit_aware import LimitAwareImc
+    from hsv_components.operating_points.envelope import ceiling_table
     table = ceiling_table(0.1)
     shipped = build_controller()
     custom = LimitAwareImc(shipped.law.replace(), ceiling=lambda m: table.altitude_m(m))

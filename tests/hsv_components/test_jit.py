@@ -4,12 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hsv_components import cdm
-from hsv_components.cdm_fit import fitted_cdm_model
+from hsv_components.design_model import cdm
+from hsv_components.design_model.cdm_fit import fitted_cdm_model
 from hsv_components.errors import EnvelopeError, ThermalChokingError
 from hsv_components.jit import JIT_ENABLED
-from hsv_components.params import default_parameters
-from hsv_components.truth_model import TruthModel
+from hsv_components.physics.params import default_parameters
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import DEG, FT
 
 pytestmark = pytest.mark.skipif(not JIT_ENABLED, reason="numba not available or HSV_COSIM_JIT=0")
@@ -93,7 +93,7 @@ def test_cdm_kernel_matches_python():
 
 
 def test_advance_kernel_is_bit_identical_to_python():
-    from hsv_components.trim import trim
+    from hsv_components.operating_points.trim import trim
     fast = TruthModel(default_parameters())
     slow = TruthModel(default_parameters(), jit=False)
     tr = trim(fast, mach=9.5, altitude_m=100_000 * FT)

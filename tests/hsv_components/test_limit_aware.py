@@ -10,14 +10,14 @@ import math
 import numpy as np
 import pytest
 
-from hsv_components.controller import scenario_trims
-from hsv_components.controller.governor import CommandGovernor, GovernorFlag, GovernorSettings
-from hsv_components.controller.imc import ImcController
-from hsv_components.controller.limit_aware import (LimitAwareImc, LimitFlag, Measurement,
-                                                   build_controller)
-from hsv_components.controller.observer import DisturbanceObserver
-from hsv_components.trim import trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.control.imc import scenario_trims
+from hsv_components.control.governor import CommandGovernor, GovernorFlag, GovernorSettings
+from hsv_components.control.imc import ImcController
+from hsv_components.control.limit_aware import (LimitAwareImc, LimitFlag, Measurement,
+                                                build_controller)
+from hsv_components.control.observer import DisturbanceObserver
+from hsv_components.operating_points.trim import trim
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import DEG, FT
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hsv_components.controller.lqr import (DEFAULT_VELOCITY_STEP_M_S, BrysonMaxima, LqrController,
-                                           are_residual, design_lqr, simulate_lqr_on_truth_model)
+from hsv_components.control.lqr import (DEFAULT_VELOCITY_STEP_M_S, BrysonMaxima, LqrController,
+                                        are_residual, design_lqr, simulate_lqr_on_truth_model)
 from hsv_components.state import RIGID, StateIndex as S
 from hsv_components.units import DEG, FT
 

@@ -1,4 +1,4 @@
-"""Lyapunov check of thesis Section 4.5 (hsv_components.lyapunov) on the fitted CDM.
+"""Lyapunov check of thesis Section 4.5 (hsv_components.analysis.lyapunov) on the fitted CDM.
 
 What is checked:
 
@@ -25,10 +25,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hsv_components import lyapunov as L
-from hsv_components.cdm import compact_coefficients
-from hsv_components.cdm_fit import fitted_cdm_model
-from hsv_components.controller import DEFAULT_GAINS, TABLE_4_3
+from hsv_components.analysis import lyapunov as L
+from hsv_components.design_model.cdm import compact_coefficients
+from hsv_components.design_model.cdm_fit import fitted_cdm_model
+from hsv_components.control.imc import DEFAULT_GAINS, TABLE_4_3
 from hsv_components.units import DEG, FT
 
 N = 1500  # sample size of the constants in the tests (the report uses 6000)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hsv_components import reference as ref
+from hsv_components.analysis import reference as ref
 from hsv_components.units import DEG
 
 

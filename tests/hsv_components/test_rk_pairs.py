@@ -161,15 +161,15 @@ def test_an_unknown_pair_is_refused_with_the_allowed_ones():
 
 @pytest.fixture(scope="module")
 def truth_case():
-    from hsv_components.trim import trim
-    from hsv_components.truth_model import TruthModel
+    from hsv_components.operating_points.trim import trim
+    from hsv_components.physics.truth_model import TruthModel
     model = TruthModel()
     tr = trim(model, mach=8.89, altitude_m=31701.3, gamma_rad=0.0)
     return model, np.array(tr.state), np.array(tr.input) + np.array([0.002, 0.0])
 
 
 def test_tsitouras_on_the_truth_model_compiled_and_python_alike_and_following_the_tolerance(truth_case):
-    from hsv_components.truth_model import ADAPTIVE_STATE_SCALE, TruthModel
+    from hsv_components.physics.truth_model import ADAPTIVE_STATE_SCALE, TruthModel
     model, x0, u = truth_case
     if model.jit:
         a = model.advance_adaptive(x0, u, 0.0137, rtol=1e-8, h_try_s=0.002, pair="tsit54")

@@ -7,9 +7,9 @@ import random
 import numpy as np
 import pytest
 
-from hsv_components.sensor import (CHANNEL_NAMES, N_CHANNELS, ChannelErrors, SensorModel,
-                                   SensorParameters, channel_index, sample_index,
-                                   standard_normal_samples)
+from hsv_components.control.sensor import (CHANNEL_NAMES, N_CHANNELS, ChannelErrors, SensorModel,
+                                           SensorParameters, channel_index, sample_index,
+                                           standard_normal_samples)
 from hsv_components.units import DEG
 
 ALPHA = channel_index("alpha_rad")

@@ -9,13 +9,14 @@ import sys
 import numpy as np
 import pytest
 
-from hsv_components.calibration import (TARGETS, THRUST_ARM_TARGET_M, THRUST_ARM_TOLERANCE_M,
-                                        effective_thrust_arm_m)
+from hsv_components.operating_points.calibration import (TARGETS, THRUST_ARM_TARGET_M,
+                                                         THRUST_ARM_TOLERANCE_M,
+                                                         effective_thrust_arm_m)
 from hsv_components.errors import TrimError
-from hsv_components.linearize import linearize
-from hsv_components.params import CALIBRATION_RANGES, default_parameters, load_calibration
-from hsv_components.trim import TRIM_TOLERANCE, trim
-from hsv_components.truth_model import TruthModel
+from hsv_components.operating_points.linearize import linearize
+from hsv_components.physics.params import CALIBRATION_RANGES, default_parameters, load_calibration
+from hsv_components.operating_points.trim import TRIM_TOLERANCE, trim
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import DEG, FT
 
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hsv_components import reference as ref
-from hsv_components.actuator import ELEVATOR, FUEL_AIR_RATIO
-from hsv_components.controller.imc import ImcController
-from hsv_components.controller.trim_offset import solve_trim_offset
+from hsv_components.analysis import reference as ref
+from hsv_components.control.actuator import ELEVATOR, FUEL_AIR_RATIO
+from hsv_components.control.imc import ImcController
+from hsv_components.control.trim_offset import solve_trim_offset
 from hsv_components.state import N_STATES, StateIndex as S
 from hsv_components.units import DEG
 

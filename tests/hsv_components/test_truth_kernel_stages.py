@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from hsv_components import truth_model as tm
+from hsv_components.physics import truth_model as tm
 from hsv_components.jit import JIT_ENABLED
 from hsv_components.kernel_layout import FieldLayout
 
@@ -312,7 +312,7 @@ def test_every_stage_is_compiled_and_tested():
 # ---------------------------------------------------------------------------------------
 
 def test_oblique_shock_flow_is_oblique_shock_without_the_wave_angle():
-    from hsv_components import gasdynamics as gd
+    from hsv_components.physics import gasdynamics as gd
     from hsv_components.errors import DetachedShockError
     variant = gd.KERNEL_VARIANTS["oblique_shock_flow"]
     for mach in (1.5, 3.0, 8.89, 12.0):
@@ -328,7 +328,7 @@ def test_oblique_shock_flow_is_oblique_shock_without_the_wave_angle():
 
 
 def test_prandtl_meyer_expansion_from_angle_is_prandtl_meyer_expansion():
-    from hsv_components import gasdynamics as gd
+    from hsv_components.physics import gasdynamics as gd
     from hsv_components.errors import PrandtlMeyerRangeError
     variant = gd.KERNEL_VARIANTS["prandtl_meyer_expansion_from_angle"]
     for mach in (1.0, 1.2, 4.0, 8.89, 12.0):

@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from hsv_components.aerodynamics import plume_pressure, plume_pressure_integrals
+from hsv_components.physics.aerodynamics import plume_pressure, plume_pressure_integrals
 from hsv_components.constants import GAMMA_AIR, R_AIR_J_KG_K
 from hsv_components.errors import EnvelopeError, InputLimitError, OutOfDomainError
-from hsv_components.params import VehicleParameters, default_parameters
+from hsv_components.physics.params import VehicleParameters, default_parameters
 from hsv_components.state import N_STATES, StateIndex
-from hsv_components.truth_model import TruthModel
+from hsv_components.physics.truth_model import TruthModel
 from hsv_components.units import DEG, FT
 
 S = StateIndex
@@ -81,7 +81,7 @@ def test_cowl_lip_lies_on_the_bow_shock_and_captures_the_streamtube(model):
     """The lip sits on the shock line through the nose; the captured free-stream height equals the
     stream-tube height behind the shock at the lip (mass conservation across the oblique shock,
     checked geometrically and independently of the model's own capture formula)."""
-    from hsv_components.gasdynamics import oblique_shock
+    from hsv_components.physics.gasdynamics import oblique_shock
     p = model.params
     x = state(alpha_deg=3.0, model=model)
     ld = model.loads(x, [5 * DEG, 0.5])
@@ -196,7 +196,7 @@ def test_parameter_record_rejects_bad_values(field, value, match):
 
 def test_every_parameter_has_a_provenance():
     from dataclasses import fields
-    from hsv_components.params import PROVENANCE
+    from hsv_components.physics.params import PROVENANCE
     missing = [f.name for f in fields(VehicleParameters) if f.name not in PROVENANCE]
     assert missing == []
 
@@ -204,7 +204,7 @@ def test_every_parameter_has_a_provenance():
 def test_advance_lands_on_the_step_and_matches_a_tight_reference(model):
     """RK4 in equal substeps <= 2.5 ms against DOP853 at rtol 1e-12 over 0.5 s with a held input."""
     from scipy.integrate import solve_ivp
-    from hsv_components.trim import trim
+    from hsv_components.operating_points.trim import trim
     tr = trim(model, mach=8.89, altitude_m=104_007 * FT)
     u = tr.input + np.array([0.2 * DEG, 0.02])
     x0 = tr.state.copy()
@@ -218,7 +218,7 @@ def test_advance_lands_on_the_step_and_matches_a_tight_reference(model):
 
 
 def test_advance_reports_the_quantity_that_left_the_envelope(model):
-    from hsv_components.trim import trim
+    from hsv_components.operating_points.trim import trim
     tr = trim(model, mach=8.89, altitude_m=104_007 * FT)
     u = np.array([-15 * DEG, tr.fuel_air_ratio])  # full nose-up: alpha leaves [-5, 10] deg
     with pytest.raises(EnvelopeError, match="alpha_rad=.*outside the allowed range"):

@@ -6,14 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from hsv_components.cdm import compact_coefficients, compact_derivatives
+from hsv_components.design_model.cdm import compact_coefficients, compact_derivatives
 from hsv_components.state import StateIndex as S
 from hsv_components.units import DEG
-from hsv_components.zero_dynamics import (DEFAULT_ALPHA_OFFSET_RAD, DEFAULT_SINGULAR_ALPHA_RAD,
-                                          _defaults, _state_law, divergence_rate,
-                                          rhp_transmission_zero, simulate_zero_dynamics,
-                                          zero_dynamics_equilibrium, zero_dynamics_law,
-                                          zero_dynamics_report)
+from hsv_components.control.zero_dynamics import (DEFAULT_ALPHA_OFFSET_RAD,
+                                                  DEFAULT_SINGULAR_ALPHA_RAD, _defaults, _state_law,
+                                                  divergence_rate, rhp_transmission_zero,
+                                                  simulate_zero_dynamics, zero_dynamics_equilibrium,
+                                                  zero_dynamics_law, zero_dynamics_report)
 
 #: a run diverged and was ended by one of these (a physical or envelope limit, never an exception)
 DIVERGED = {"alpha_threshold", "left_envelope", "input_limit", "singular_alpha", "no_real_root"}

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from hsv_components import cdm_fit
-from hsv_components.envelope import load_envelope, mach_limits
+from orchestration.tools import cdm_fit as cdm_fit_tool
+from hsv_components.operating_points.envelope import load_envelope, mach_limits
 from hsv_components.units import FT
 from orchestration import cli
 from orchestration.run import initial_condition_problems
@@ -121,7 +121,7 @@ def test_cdm_validate_states_the_sampled_range(capsys):
     bands = {b["mach"]: b for b in res["altitude_bands"]}
     assert bands[8.0]["limit_above"] == "thermal choking"
     assert bands[10.0]["limit_above"] == "fuel_air_ratio > 1.1"
-    cdm_fit.print_table(res)  # the text of 'hsv-cosim cdm-validate'
+    cdm_fit_tool.print_table(res)  # the text of 'hsv-cosim cdm-validate'
     text = capsys.readouterr().out
     assert "trims sampled at 85,000-112,500 ft, not up to 135,000 ft" in text
     assert "(above: thermal choking)" in text

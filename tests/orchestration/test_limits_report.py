@@ -70,7 +70,7 @@ def test_an_acceleration_the_engine_cannot_finish_is_reported_thrust_limited(tmp
 def test_the_summary_of_recorded_flags():
     """limits_summary on hand-made columns: durations, first/last times, the end state."""
     t = np.arange(0.0, 5.0, 1.0)
-    from hsv_components.controller.limit_aware import LimitFlag
+    from hsv_components.control.limit_aware import LimitFlag
     f = np.array([0, int(LimitFlag.CEILING_ACTIVE), int(LimitFlag.CEILING_ACTIVE | LimitFlag.THRUST_LIMITED),
                   int(LimitFlag.CEILING_ACTIVE), int(LimitFlag.CEILING_ACTIVE)], dtype=float)
     s = limits_summary({"time_s": t, "c.limit_flags": f}, ["c", "absent"])

@@ -1,6 +1,6 @@
 """The shipped scenario ``zero_dynamics`` (thesis Section 4.2, Table 4.1, Fig. 4.2): its start is the
 library's, and through the plant and zero-dynamics controller FMUs alpha diverges at the rate of
-:func:`hsv_components.zero_dynamics.simulate_zero_dynamics` while M and gamma are held."""
+:func:`hsv_components.control.zero_dynamics.simulate_zero_dynamics` while M and gamma are held."""
 from __future__ import annotations
 
 import tomllib
@@ -11,8 +11,8 @@ import pytest
 
 from hsv_components.state import STATE_NAMES, StateIndex as S
 from hsv_components.units import DEG
-from hsv_components.zero_dynamics import (_defaults, divergence_rate, simulate_zero_dynamics,
-                                          zero_dynamics_equilibrium)
+from hsv_components.control.zero_dynamics import (_defaults, divergence_rate,
+                                                  simulate_zero_dynamics, zero_dynamics_equilibrium)
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "zero_dynamics.toml"
 
