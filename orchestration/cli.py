@@ -6,7 +6,7 @@ Sub-commands so far (the truth model, its trim, linearization, calibration and t
   [--multiplier drag_multiplier=1.1 ...]`` (the dispersion multipliers of the truth model)
 * ``hsv-cosim linearize --mach 8.89 --altitude-ft 104007 [--json]``
 * ``hsv-cosim envelope [--json] [-o DIR] [--write]``: the trimmable envelope (trims over M x h,
-  highest trimmable altitude and ceilings per Mach; ``hsv_components/operating_points/envelope.py``)
+  highest trimmable altitude and ceilings per Mach; ``hsv_components/operating_points/envelope/``)
 * ``hsv-cosim calibrate [--write]``
 * ``hsv-cosim cdm-fit [--write]`` and ``hsv-cosim cdm-validate [--json]``
 * ``hsv-cosim report [-o DIR]``: trims, linearization, CDM fit and validation, with plots.
@@ -519,7 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
                        " altitude and the ceiling (thrust reserve) per Mach",
                        description="Trim the truth model in level flight on M 8-12 (step 0.25) x"
                        " 85,000-135,000 ft (step 2,500 ft) and refine per Mach the highest trimmable"
-                       " altitude and the ceiling at the phi margins 0.05-0.2 (hsv_components/operating_points/envelope.py).")
+                       " altitude and the ceiling at the phi margins 0.05-0.2 (hsv_components/operating_points/envelope/).")
     p.add_argument("--json", action="store_true",
                    help="print the full map as strict JSON (null for a missing value) instead of the table")
     p.add_argument("-o", "--output", default=None, metavar="DIR",

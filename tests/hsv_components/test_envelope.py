@@ -1,4 +1,4 @@
-"""The trimmable envelope (hsv_components/operating_points/envelope.py): the map, the refined limits, the shipped
+"""The trimmable envelope (hsv_components/operating_points/envelope/): the map, the refined limits, the shipped
 table and its cheap lookup, the reasons a condition does not trim, and linearization on the
 envelope's boundary.  Real truth model throughout."""
 from __future__ import annotations

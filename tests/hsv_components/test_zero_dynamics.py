@@ -10,7 +10,7 @@ from hsv_components.design_model.cdm import compact_coefficients, compact_deriva
 from hsv_components.state import StateIndex as S
 from hsv_components.units import DEG
 from hsv_components.control.zero_dynamics import (DEFAULT_ALPHA_OFFSET_RAD,
-                                                  DEFAULT_SINGULAR_ALPHA_RAD, _defaults, _state_law,
+                                                  DEFAULT_SINGULAR_ALPHA_RAD, default_models, law_at_state,
                                                   divergence_rate, rhp_transmission_zero,
                                                   simulate_zero_dynamics, zero_dynamics_equilibrium,
                                                   zero_dynamics_law, zero_dynamics_report)
@@ -21,7 +21,7 @@ DIVERGED = {"alpha_threshold", "left_envelope", "input_limit", "singular_alpha",
 
 @pytest.fixture(scope="module")
 def setup():
-    plant, cdm, tr, atm = _defaults(None, None, None)
+    plant, cdm, tr, atm = default_models(None, None, None)
     return plant, cdm, tr, atm
 
 
@@ -156,7 +156,7 @@ def test_thesis_alpha0_start_is_reported_not_crashed(setup):
     plant, cdm, tr, atm = setup
     x = tr.state.copy()
     x[S.ALPHA] = x[S.PITCH_ANGLE] = 0.3153 * DEG
-    phi = _state_law(cdm, atm, x, False, "gamma", DEFAULT_SINGULAR_ALPHA_RAD).fuel_air_ratio
+    phi = law_at_state(cdm, atm, x, False, "gamma", DEFAULT_SINGULAR_ALPHA_RAD).fuel_air_ratio
     run = simulate_zero_dynamics(model=plant, cdm=cdm, trim_result=tr, start="thesis")
     if phi > 1.1:
         assert run.stop_reason == "input_limit" and run.stop_time_s == 0.0

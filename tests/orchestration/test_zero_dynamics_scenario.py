@@ -11,7 +11,7 @@ import pytest
 
 from hsv_components.state import STATE_NAMES, StateIndex as S
 from hsv_components.units import DEG
-from hsv_components.control.zero_dynamics import (_defaults, divergence_rate,
+from hsv_components.control.zero_dynamics import (default_models, divergence_rate,
                                                   simulate_zero_dynamics, zero_dynamics_equilibrium)
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "zero_dynamics.toml"
@@ -20,7 +20,7 @@ SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "zero_dynamics.to
 @pytest.fixture(scope="module")
 def library():
     """The library's run from the same start (equilibrium + 0.01 deg, no actuators)."""
-    plant, cdm, tr, _ = _defaults(None, None, None)
+    plant, cdm, tr, _ = default_models(None, None, None)
     eq = zero_dynamics_equilibrium(plant, cdm, tr)
     run = simulate_zero_dynamics(model=plant, cdm=cdm, trim_result=tr, start="equilibrium")
     return eq, run
