@@ -83,7 +83,7 @@ def test_truth_model_kernel_raises_the_named_errors():
 
 def test_cdm_kernel_matches_python():
     model = fitted_cdm_model()
-    fast = cdm._CDM_KERNEL["cdm_derivatives_flat"]
+    fast = cdm.CDM_KERNEL["cdm_derivatives_flat"]
     for x, u in _random_states(TruthModel(), 100):
         a = np.empty(11)
         b = np.empty(11)
