@@ -97,9 +97,13 @@ def test_gas_dynamics_and_atmosphere_sit_below_the_vehicle_model():
     """atmosphere and gasdynamics import nothing of the physics layer but each other (one-way
     pipeline); the base modules import no sub-package at all (the layering test)."""
     for name in PHYSICS_FOUNDATIONS:
-        mods = _library_imports(LIB / "physics" / f"{name}.py")
-        upper = {m for m in mods if _layer_of(m) != "base" and m.split(".")[-1] not in PHYSICS_FOUNDATIONS}
-        assert upper == set(), f"{name}.py imports {sorted(upper)}"
+        where = LIB / "physics" / name  # a module or a package of modules
+        files = sorted(where.rglob("*.py")) if where.is_dir() else [where.with_suffix(".py")]
+        assert files and all(f.exists() for f in files), name
+        for f in files:
+            upper = {m for m in _library_imports(f)
+                     if _layer_of(m) != "base" and m.split(".")[1] not in PHYSICS_FOUNDATIONS}
+            assert upper == set(), f"{f.relative_to(ROOT)} imports {sorted(upper)}"
 
 
 #: attributes with a leading underscore that are public API of the standard library

@@ -40,7 +40,12 @@ from .trim import CdmTrim, trim_cdm
 from .fit import fit_cdm
 
 
+from .derivatives import cdm_derivatives_aux
+from .model import PARKER_REFERENCE_AREA_M2_M
+
 __all__ = [
+    "cdm_derivatives_aux",
+    "PARKER_REFERENCE_AREA_M2_M",
     "CdmCoefficients",
     "CdmVehicle",
     "CdmModel",
