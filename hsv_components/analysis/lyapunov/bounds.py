@@ -14,14 +14,6 @@ from ...control.imc import DEFAULT_GAINS, ImcController
 from .region import (ClosedLoop, FLAG_ALPHA_REF_CLAMPED, FLAG_ELEVATOR_OUT, FLAG_NOT_CONVERGED,
                      FLAG_PHI_SATURATED, OperatingRegion, REGION)
 
-__all__ = [
-    "CONSTANTS",
-    "DEFINED_EXPECTED",
-    "bounding_constants",
-    "matrix_constants",
-    "bound_matrix",
-]
-
 
 # ----------------------------------------------------------------------------------------
 # The bounding constants b1..b30

@@ -15,14 +15,6 @@ from .bounds import MATRIX_POLICIES, bound_matrix, bounding_constants, matrix_co
 from .vdot import local_vdot_matrix
 
 
-__all__ = [
-    "check_gains",
-    "gain_search",
-    "GAIN_GRID",
-    "local_gain_search",
-]
-
-
 def _matrix_summary(gains, b) -> dict[str, Any]:
     mat = bound_matrix(gains, b)
     ev = np.linalg.eigvalsh(0.5 * (mat + mat.T))

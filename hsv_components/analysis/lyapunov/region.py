@@ -17,14 +17,6 @@ from ...thesis import NOMINAL_MACH, SCENARIO_MACH_COMMANDS
 from ...units import DEG, FT
 
 
-__all__ = [
-    "OperatingRegion",
-    "REGION",
-    "ClosedLoop",
-    "Signals",
-]
-
-
 # ----------------------------------------------------------------------------------------
 # The operating region
 # ----------------------------------------------------------------------------------------

@@ -18,12 +18,6 @@ from .gains import check_gains, gain_search, local_gain_search
 from .vdot import local_vdot_matrix, vdot_grid, vdot_trajectories
 
 
-__all__ = [
-    "algebra_checks",
-    "lyapunov_report",
-]
-
-
 # ----------------------------------------------------------------------------------------
 # Checks of single steps of the thesis's algebra
 # ----------------------------------------------------------------------------------------

@@ -19,14 +19,6 @@ from .region import (ClosedLoop, FLAG_ELEVATOR_OUT, FLAG_PHI_SATURATED, Operatin
 from .bounds import bound_matrix, matrix_constants
 
 
-__all__ = [
-    "vdot_grid",
-    "vdot_trajectories",
-    "local_vdot_matrix",
-    "NEAR_MANIFOLD_OFFSETS",
-]
-
-
 # ----------------------------------------------------------------------------------------
 # Independent check: V_dot on a grid, along trajectories, and its local quadratic form
 # ----------------------------------------------------------------------------------------

@@ -19,11 +19,6 @@ from .law import (ImcOutput, N_LAW_CONSTANTS, N_LAW_OUTPUTS, N_LAW_PARTS, N_WARM
                   W_DZ, W_SLOPE, W_WARM, law_evaluate_at, law_kernels, law_output, law_prepare,
                   law_rates)
 
-__all__ = [
-    "ImcController",
-]
-
-
 
 # ----------------------------------------------------------------------------------------
 # Controller

@@ -17,14 +17,6 @@ from .controller import ImcController
 from .fits import default_cdm, trim_at_mach
 
 
-__all__ = [
-    "driver_fit_report",
-    "routh_check",
-    "closed_loop_jacobian",
-    "closed_loop_eigenvalues",
-]
-
-
 _S = StateIndex
 
 def driver_fit_report(fits: "DriverFits | ImcController") -> dict[str, Any]:

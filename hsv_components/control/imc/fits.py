@@ -14,16 +14,6 @@ from ...errors import TrimError
 from .gains import (OPERATING_ALPHA_RANGE_RAD, S2_BOUNDS_RAD, SCENARIO_MACHS, TABLE_4_2_ALTITUDE_M,
                     TABLE_4_2_MACH)
 
-__all__ = [
-    "DriverFits",
-    "fit_driver_functions",
-    "trim_at_mach",
-    "scenario_trims",
-    "default_cdm",
-]
-
-
-
 
 # ----------------------------------------------------------------------------------------
 # Trims

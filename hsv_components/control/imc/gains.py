@@ -9,20 +9,6 @@ from ...thesis import ALPHA_RANGE_RAD, NOMINAL_ALTITUDE_M, NOMINAL_MACH, SCENARI
 from ...units import DEG
 
 
-__all__ = [
-    "ImcGains",
-    "TABLE_4_3",
-    "DEFAULT_GAINS",
-    "OPERATING_ALPHA_RANGE_RAD",
-    "S2_BOUNDS_RAD",
-    "ALPHA_REF_LIMITS_RAD",
-    "TABLE_4_2_MACH",
-    "TABLE_4_2_ALTITUDE_M",
-    "SCENARIO_MACHS",
-]
-
-
-
 # ----------------------------------------------------------------------------------------
 # Conditions, ranges, gains
 # ----------------------------------------------------------------------------------------

@@ -12,25 +12,6 @@ import numpy as np
 from ...physics.atmosphere import parker_exponential_state, us1976_state
 
 
-__all__ = [
-    "ImcFlag",
-    "ImcOutput",
-    "N_LAW_CONSTANTS",
-    "N_LAW_PARTS",
-    "N_LAW_OUTPUTS",
-    "N_WARM_START",
-    "P_VELOCITY",
-    "law_output",
-    "law_prepare",
-    "law_rates",
-    "law_evaluate_at",
-    "law_evaluate",
-    "law_kernel_functions",
-    "law_kernels",
-]
-
-
-
 class ImcFlag(IntFlag):
     """Bits of :attr:`ImcOutput.flags` (an ``int``; ``ImcFlag(out.flags)`` names them)."""
 

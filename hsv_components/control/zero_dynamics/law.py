@@ -15,27 +15,6 @@ from ...state import ETA, ETA_DOT, StateIndex
 from ...units import DEG, FT
 
 
-__all__ = [
-    "TABLE_4_1_MACH",
-    "TABLE_4_1_ALTITUDE_M",
-    "TABLE_4_1_GAMMA_RAD",
-    "TABLE_4_1_ALPHA_RAD",
-    "DEFAULT_ALPHA_OFFSET_RAD",
-    "DEFAULT_ALPHA_THRESHOLD_RAD",
-    "DEFAULT_SINGULAR_ALPHA_RAD",
-    "DEFAULT_DURATION_S",
-    "STOP_REASONS",
-    "LAW_STATUSES",
-    "ZeroDynamicsLaw",
-    "ZeroDynamicsEquilibrium",
-    "zero_dynamics_law",
-    "zero_dynamics_equilibrium",
-    "default_models",
-    "PHI_EQUATIONS",
-    "STARTS",
-]
-
-
 _S = StateIndex
 
 

@@ -18,11 +18,6 @@ from .law import (DEFAULT_ALPHA_OFFSET_RAD, DEFAULT_ALPHA_THRESHOLD_RAD, DEFAULT
                   ZeroDynamicsEquilibrium, default_models, law_at_state, law_quadratic,
                   zero_dynamics_equilibrium)
 
-__all__ = [
-    "ZeroDynamicsRun",
-    "simulate_zero_dynamics",
-]
-
 
 _S = StateIndex
 

@@ -18,14 +18,6 @@ from .law import (DEFAULT_ALPHA_OFFSET_RAD, DEFAULT_ALPHA_THRESHOLD_RAD, DEFAULT
 from .simulation import simulate_zero_dynamics
 
 
-__all__ = [
-    "DivergenceFit",
-    "divergence_rate",
-    "rhp_transmission_zero",
-    "zero_dynamics_report",
-]
-
-
 _S = StateIndex
 
 # ----------------------------------------------------------------------------------------

@@ -13,19 +13,6 @@ from ...state import ETA, ETA_DOT, N_MODES, N_STATES, InputIndex, StateIndex
 if TYPE_CHECKING:  # annotations only
     from .model import CdmCoefficients, CdmModel, CdmVehicle
 
-__all__ = [
-    "coefficient_groups",
-    "forces",
-    "modal_forces",
-    "cdm_derivatives",
-    "compact_coefficients",
-    "compact_derivatives",
-    "cdm_advance",
-    "cdm_advance_adaptive",
-    "cdm_derivatives_flat",
-    "CDM_KERNEL",
-]
-
 
 # Plain-int state/input indices (from StateIndex/InputIndex) for the scalar hot paths.
 _V = int(StateIndex.VELOCITY)

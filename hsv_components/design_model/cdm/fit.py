@@ -13,10 +13,6 @@ from .derivatives import CDM_KERNEL, compile_cdm_kernel
 if TYPE_CHECKING:  # annotations only
     from .model import CdmVehicle
 
-__all__ = [
-    "fit_cdm",
-]
-
 
 # ----------------------------------------------------------------------------------------
 # Fitting

@@ -15,17 +15,6 @@ from ...units import FT, FT2_PER_FT, LBF_PER_FT, PSF, SLUG_FT2_PER_FT, SLUG_PER_
 from .derivatives import flat_constants
 
 
-__all__ = [
-    "CdmCoefficients",
-    "CdmVehicle",
-    "CdmModel",
-    "parker_2007_coefficients",
-    "parker_2007_vehicle",
-    "parker_2007_model",
-    "PARKER_THRUST_QBAR_PA",
-]
-
-
 #: the record format's name (of the flat layout of the time; a name, not a module path)
 _SCHEMA = "hsv_components.cdm.CdmCoefficients/1"
 

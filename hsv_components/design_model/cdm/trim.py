@@ -18,11 +18,6 @@ from .derivatives import cdm_derivatives, groups_flexible, groups_rigid, modal_f
 if TYPE_CHECKING:  # annotations only
     from .model import CdmModel
 
-__all__ = [
-    "CdmTrim",
-    "trim_cdm",
-]
-
 
 # plain-int state/input indices
 _V, _A, _H, _TH = (int(i) for i in (StateIndex.VELOCITY, StateIndex.ALPHA, StateIndex.ALTITUDE,

@@ -24,23 +24,6 @@ from .points import (ALTITUDE_TOLERANCE_M, EnvelopePoint, GRID_ALTITUDES_FT, GRI
                      MachLimits, PHI_MARGINS, POINT_FIELDS, binding_limit, describe_limit,
                      limits_of_column)
 
-__all__ = [
-    "CeilingTable",
-    "ENVELOPE_FILE",
-    "EnvelopeMap",
-    "ceiling_altitude_m",
-    "ceiling_table",
-    "envelope_path",
-    "explain_untrimmable",
-    "highest_trimmable_altitude_m",
-    "load_envelope",
-    "mach_limits",
-    "parameters_digest",
-    "trim_envelope",
-    "write_envelope",
-    "ceiling_lookup",
-]
-
 
 ENVELOPE_FILE = "envelope.json"
 ENVELOPE_FORMAT = "hsv-cosim trimmable envelope"

@@ -17,19 +17,6 @@ from ...physics.truth_model import TruthModel
 from ...units import DEG, FT
 
 
-__all__ = [
-    "ALTITUDE_TOLERANCE_M",
-    "EnvelopePoint",
-    "Ceiling",
-    "GRID_ALTITUDES_FT",
-    "GRID_MACHS",
-    "MachLimits",
-    "PHI_MARGINS",
-    "binding_limit",
-    "evaluate_point",
-]
-
-
 #: Mach numbers of the grid: thesis Table 2.2, M 8--12, step 0.25
 GRID_MACHS = tuple(8.0 + 0.25 * k for k in range(17))
 #: altitudes of the grid [ft]: thesis Table 2.2, 85,000--135,000 ft, step 2,500 ft

@@ -11,15 +11,6 @@ from ...errors import PrandtlMeyerRangeError
 from .limits import GAMMA_MAX, GAMMA_MIN, MACH_MAX, gamma_error, mach_error
 
 
-__all__ = [
-    "prandtl_meyer_angle_rad",
-    "max_prandtl_meyer_angle_rad",
-    "mach_from_prandtl_meyer_angle",
-    "prandtl_meyer_expansion",
-    "prandtl_meyer_expansion_from_angle",
-]
-
-
 _HALF_PI = 0.5 * math.pi
 _NAN = math.nan
 

@@ -12,14 +12,6 @@ from ...errors import OutOfDomainError
 from .limits import (AREA_RATIO_MAX, GAMMA_MAX, GAMMA_MIN, MACH_MAX, MACH_MIN, check_gamma,
                      gamma_error, mach_error)
 
-__all__ = [
-    "isentropic_temperature_ratio",
-    "isentropic_pressure_ratio",
-    "area_mach_ratio",
-    "mach_from_area_ratio",
-    "mach_after_area_change",
-]
-
 
 _LOG_AREA_RATIO_MAX = math.log(AREA_RATIO_MAX)
 

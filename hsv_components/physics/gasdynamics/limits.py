@@ -7,15 +7,6 @@ from __future__ import annotations
 from ...errors import OutOfDomainError
 
 
-__all__ = [
-    "MACH_MAX",
-    "MACH_MIN",
-    "GAMMA_MAX",
-    "GAMMA_MIN",
-    "AREA_RATIO_MAX",
-]
-
-
 #: Largest Mach number accepted as an input [-].  Far above any continuum flow; it keeps
 #: every power of M used here (up to M^8 in the oblique-shock cubic) finite in float64.
 MACH_MAX: float = 1.0e6

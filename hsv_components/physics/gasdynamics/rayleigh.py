@@ -12,15 +12,6 @@ from ...errors import OutOfDomainError, ThermalChokingError
 from .limits import GAMMA_MAX, GAMMA_MIN, MACH_MAX, MACH_MIN, gamma_error, mach_error
 
 
-__all__ = [
-    "rayleigh_total_temperature_ratio",
-    "rayleigh_pressure_ratio",
-    "rayleigh_temperature_ratio",
-    "rayleigh_mach_from_total_temperature_ratio",
-    "rayleigh_heat_addition",
-]
-
-
 _INF = math.inf
 _NAN = math.nan
 # ---------------------------------------------------------------------------------------

@@ -11,21 +11,6 @@ from ...errors import DetachedShockError, OutOfDomainError
 from .limits import GAMMA_MAX, GAMMA_MIN, MACH_MAX, check_gamma, gamma_error, mach_error
 
 
-__all__ = [
-    "normal_shock_mach",
-    "normal_shock_pressure_ratio",
-    "normal_shock_temperature_ratio",
-    "normal_shock_density_ratio",
-    "normal_shock_total_pressure_ratio",
-    "max_deflection_rad",
-    "oblique_shock_wave_angle_rad",
-    "oblique_shock",
-    "oblique_shock_flow",
-    "oblique_shock_density_ratio",
-    "oblique_shock_total_pressure_ratio",
-]
-
-
 _HALF_PI = 0.5 * math.pi
 _NAN = math.nan
 # ---------------------------------------------------------------------------------------
