@@ -263,3 +263,12 @@ def test_no_assert_on_a_constant_or_a_display():
             if isinstance(node, ast.Assert) and isinstance(node.test, (ast.Constant, ast.Tuple, ast.List)):
                 offenders.append(f"{p.relative_to(ROOT)}:{node.lineno}")
     assert offenders == []
+
+
+def test_pyproject_lists_every_package():
+    """The wheel ships every sub-package (pyproject.toml lists its packages explicitly)."""
+    import tomllib
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for top in ("hsv_components", "orchestration", "fmus")
+             for p in (ROOT / top).rglob("__init__.py") if "__pycache__" not in p.parts}
+    assert found - listed == set()
