@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 
+from hsv_components import integrators
 from hsv_components.physics import truth_model as tm
 from hsv_components.operating_points.trim import trim
 from hsv_components.units import FT
@@ -43,7 +44,7 @@ def _trimmed_case():
 
 def integrator_cost(model, x0, u, repeats):
     """Per-evaluation cost [us] of the derivative inside the compiled DOPRI5 and RK4."""
-    atol = np.asarray(tm.adaptive_atol(1e-8))
+    atol = np.asarray(integrators.adaptive_atol(1e-8))
     out = np.empty(11)
     res = {}
     dp = []
@@ -53,7 +54,7 @@ def integrator_cost(model, x0, u, repeats):
         t0 = time.perf_counter_ns()
         for _ in range(100):  # 100 communication steps of 10 ms
             h_next = model._k_dopri54(model._c_arr, model._cum_arr, x, u, 0.01, 1e-8, atol, h_next,
-                                      tm.ADAPTIVE_H_MAX_S, out, stats)
+                                      integrators.ADAPTIVE_H_MAX_S, out, stats)
             x[:] = out
         dp.append((time.perf_counter_ns() - t0) / 1e3 / stats[2])
     res["dopri54_per_evaluation"] = _stats(dp[1:])
@@ -111,7 +112,7 @@ def _stage_cases(model, x0, u):
     stage of the kernel (:data:`hsv_components.physics.truth_model.STAGES`), if it has them."""
     if not hasattr(tm, "STAGES"):
         return {}
-    k = tm._compiled_kernels()
+    k = tm.compiled_kernels()
     c, cum = model._c_arr, model._cum_arr
     v, alpha, h, de, phi = (float(x0[0]), float(x0[1]), float(x0[3]), float(u[0]), float(u[1]))
     e1, e2, e3 = float(x0[5]), float(x0[7]), float(x0[9])
@@ -144,7 +145,7 @@ def _stage_cases(model, x0, u):
 def block_cost(model, x0, u, repeats, n=20000):
     """Cost [us] of the building blocks (and of the stages, when the kernel has them) compiled."""
     import numba
-    k = tm._compiled_kernels()
+    k = tm.compiled_kernels()
     c, cum = model._c_arr, model._cum_arr
     ld = model.loads(x0, u)
     p = model.params

@@ -131,7 +131,7 @@ def test_fmu_ships_the_library_the_plumbing_and_the_pins(fmu_paths, name):
         names = set(z.namelist())
         req = z.read("resources/requirements.txt").decode()
         manifest = json.loads(z.read("resources/hsv_fmu_manifest.json"))
-    assert {"resources/hsv_components/physics/truth_model.py", "resources/hsv_components/data/calibration.json",
+    assert {"resources/hsv_components/physics/truth_model/model.py", "resources/hsv_components/data/calibration.json",
             "resources/hsv_components/data/cdm_coefficients.json", "resources/hsv_fmu_support/slave.py",
             "resources/slavemodule.txt", f"binaries/linux64/{name}.so"} <= names
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
@@ -162,7 +162,7 @@ def test_source_hash_covers_pythonfmu_version_and_library(monkeypatch):
     build = load_build_module()
     spec = build.FMUS[0]
     names = {n for n, _ in build.source_files(spec)}
-    assert {"hsv_plant_fmu.py", "build.py", "hsv_fmu_support/slave.py", "hsv_components/physics/truth_model.py",
+    assert {"hsv_plant_fmu.py", "build.py", "hsv_fmu_support/slave.py", "hsv_components/physics/truth_model/model.py",
             "hsv_components/data/calibration.json"} <= names
     h0 = build.source_hash(spec)
     monkeypatch.setattr(build, "_pythonfmu_version", lambda: "0.7.1")

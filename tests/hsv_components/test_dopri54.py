@@ -8,7 +8,8 @@ import pytest
 
 from hsv_components.errors import OutOfDomainError
 from hsv_components.operating_points.trim import trim
-from hsv_components.physics.truth_model import ADAPTIVE_STATE_SCALE, TruthModel
+from hsv_components.integrators import ADAPTIVE_STATE_SCALE
+from hsv_components.physics.truth_model import TruthModel
 
 SCALE = np.array(ADAPTIVE_STATE_SCALE)
 

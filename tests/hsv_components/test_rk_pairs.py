@@ -169,7 +169,8 @@ def truth_case():
 
 
 def test_tsitouras_on_the_truth_model_compiled_and_python_alike_and_following_the_tolerance(truth_case):
-    from hsv_components.physics.truth_model import ADAPTIVE_STATE_SCALE, TruthModel
+    from hsv_components.integrators import ADAPTIVE_STATE_SCALE
+    from hsv_components.physics.truth_model import TruthModel
     model, x0, u = truth_case
     if model.jit:
         a = model.advance_adaptive(x0, u, 0.0137, rtol=1e-8, h_try_s=0.002, pair="tsit54")

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from hsv_components.physics import truth_model as tm
+from hsv_components.physics.truth_model import layout as tm_layout
 from hsv_components.jit import JIT_ENABLED
 from hsv_components.kernel_layout import FieldLayout
 
@@ -29,7 +30,7 @@ def _stages(kind):
     """name -> the stage function, plain Python or compiled."""
     if kind == "python":
         return {f.__name__: f for f in tm.STAGES}
-    k = tm._compiled_kernels()
+    k = tm.compiled_kernels()
     return {f.__name__: k[f.__name__] for f in tm.STAGES}
 
 
@@ -46,7 +47,7 @@ def test_every_constant_has_its_own_slots_and_the_index_constants_are_generated(
     owner = [None] * layout.size
     for name, size in layout.fields:
         off = layout.offsets[name]
-        assert getattr(tm, "K_" + name) == off
+        assert getattr(tm_layout, "K_" + name) == off
         for i in range(off, off + size):
             assert owner[i] is None, f"slot {i} of {name} already belongs to {owner[i]}"
             owner[i] = name
@@ -301,7 +302,7 @@ def test_every_stage_is_compiled_and_tested():
     tested = {name[len("test_"):] for name in globals() if name.startswith("test_") and name.endswith("_stage")}
     assert {f.__name__ for f in tm.STAGES} == tested
     if JIT_ENABLED:
-        k = tm._compiled_kernels()
+        k = tm.compiled_kernels()
         assert all(hasattr(k[f.__name__], "py_func") for f in tm.STAGES)
     if JIT_ENABLED:
         assert all(k[f.__name__].targetoptions.get("inline") == "always" for f in tm.STAGES)
