@@ -58,9 +58,9 @@ LISTENER = textwrap.dedent("""
 
 KERNELS = LISTENER + textwrap.dedent("""
     import json, numpy as np
-    from hsv_components import cdm
-    from hsv_components.cdm_fit import fitted_cdm_model
-    from hsv_components.truth_model import TruthModel
+    from hsv_components.design_model import cdm
+    from hsv_components.design_model.cdm_fit import fitted_cdm_model
+    from hsv_components.physics.truth_model import TruthModel
     out = {}
     def timed(name, f):
         c0, t0 = _C["seconds"], _t.perf_counter()

@@ -17,7 +17,7 @@ heap), and the FMU is checked with ``fmpy.validation.validate_fmu`` (a problem i
 Compiled kernels: the FMUs that run the model kernels (all but the actuator and the sensor)
 ship them compiled.  Before the first of them is built, :func:`compiled_kernel_folders`
 compiles (or loads from the kernel cache) every kernel of the truth model and the CDM
-(:func:`hsv_components.jit.warm_kernels`, about 7 s on an empty cache, once per process);
+(:func:`hsv_components.analysis.kernels.warm_kernels`, about 7 s on an empty cache, once per process);
 numba's cache files go into the FMU's ``resources/kernel_cache/<tag>-<digest>/`` and into
 ``<dest>/.kernel_cache/`` (the master's read-only kernel cache for the scenario checks).  The
 cache is keyed by the sources' content, so the FMU's unzipped copy of ``hsv_components`` finds
@@ -171,14 +171,15 @@ def _ships_kernels(spec: FmuSpec) -> bool:
 
 def compiled_kernel_folders() -> dict[str, Path]:
     """Compile (or load) every model kernel ahead of time, once per process
-    (:func:`hsv_components.jit.warm_kernels`); cache folder name -> its path in the writable
+    (:func:`hsv_components.analysis.kernels.warm_kernels`); cache folder name -> its path in the writable
     kernel cache (empty without numba or without a writable cache: nothing is shipped)."""
     global _warmed
     if _warmed is None:
         from hsv_components import jit
+        from hsv_components.analysis.kernels import warm_kernels
         # one process: a helper compiling the CDM's kernels on the second core was measured
         # slower on a loaded 2-core machine (8.1 s of waiting against 7.4 s)
-        folders = jit.warm_kernels()
+        folders = warm_kernels()
         root = jit.cache_status().directory
         _warmed = {} if root is None else {
             name: Path(root) / name for name in folders.values() if (Path(root) / name).is_dir()}

@@ -3,7 +3,7 @@
 Two laws (parameter ``limit_aware``):
 
 * ``true`` (default, beyond the thesis): the limit-aware IMC,
-  :class:`hsv_components.controller.limit_aware.LimitAwareImc` -- the thesis's law with a
+  :class:`hsv_components.control.limit_aware.LimitAwareImc` -- the thesis's law with a
   disturbance observer that matches the design model to the plant (``observer*``), command
   shaping with ceiling and floor protection (``*_limit_*``, ``altitude_*``), and the thermal
   choking boundary in step 1 (``engine_limit``).  It has internal states (the observer and the
@@ -11,7 +11,7 @@ Two laws (parameter ``limit_aware``):
   needs the actuator positions ``elevator_rad`` and ``fuel_air_ratio`` connected.
 * ``false``: the thesis's law alone (today's ``ImcController``; static, feedthrough only).
 
-A thin adapter (STYLE G6) around :class:`hsv_components.controller.imc.ImcController`,
+A thin adapter (STYLE G6) around :class:`hsv_components.control.imc.ImcController`,
 designed on the CDM fitted to the truth model.  The law is evaluated from the inputs present
 at each doStep (direct feedthrough: the outputs declare their dependency on the inputs), so a
 Gauss--Seidel master that steps the plant first gives the controller the plant's outputs at
@@ -27,7 +27,7 @@ Outputs (computed from the current inputs)
     values, not clipped -- ``elevator_cmd_beyond_limit`` / ``fuel_air_ratio_cmd_beyond_limit``
     say when they exceed Table 2.1 (the actuator limits them); ``alpha_ref_rad``,
     ``q_ref_rad_s``, ``delta_e_zeta_rad``, ``delta_e_psi_rad``, ``residual_4_79_rad``,
-    ``iterations``, ``flags`` (bit field of :class:`~hsv_components.controller.imc.ImcFlag`),
+    ``iterations``, ``flags`` (bit field of :class:`~hsv_components.control.imc.ImcFlag`),
     ``singular`` (any singular case flagged).
 Parameters
     ``k1_1_s``..``k4_1_s`` (tunable gains, default the checked defaults; Table 4.3 is (1, 7, 1,
@@ -36,7 +36,7 @@ Parameters
     thesis, default off: at initialization solve the offset d that makes the commands equal the
     plant's trim inputs ``trim_elevator_rad`` / ``trim_fuel_air_ratio`` at the measured trim,
     and run the law in CDM input coordinates, see
-    :mod:`hsv_components.controller.trim_offset`; the master links both parameters from the
+    :mod:`hsv_components.control.trim_offset`; the master links both parameters from the
     plant's trim outputs); outputs ``trim_offset_elevator_rad`` / ``trim_offset_fuel_air_ratio``
     report d (0 when off).  d is captured once, at initialization, and kept in the FMU state;
     a later gain change keeps it.
@@ -45,13 +45,14 @@ from __future__ import annotations
 
 from operator import attrgetter
 
-from hsv_components.controller.governor import DEFAULT_GOVERNOR
-from hsv_components.controller.imc import DEFAULT_GAINS, ImcController, ImcFlag
-from hsv_components.controller.limit_aware import (CONTROLLER_PARAMETERS, DEFAULT_CEILING_PHI_MARGIN,
-                                                   NO_CEILING_ALTITUDE_M, Measurement, build_controller)
-from hsv_components.controller.observer import DEFAULT_OBSERVER_BANDWIDTHS_1_S
-from hsv_components.controller.trim_offset import TrimOffset, TrimOffsetImc, solve_trim_offset
-from hsv_components.units import DEG
+from hsv_components.control.governor import DEFAULT_GOVERNOR
+from hsv_components.control.imc import DEFAULT_GAINS, ImcController, ImcFlag
+from hsv_components.control.limit_aware import (CONTROLLER_PARAMETERS, DEFAULT_CEILING_PHI_MARGIN,
+                                                NO_CEILING_ALTITUDE_M, Measurement,
+                                                build_controller)
+from hsv_components.control.observer import DEFAULT_OBSERVER_BANDWIDTHS_1_S
+from hsv_components.control.trim_offset import TrimOffset, TrimOffsetImc, solve_trim_offset
+from hsv_components.thesis import ELEVATOR_LIMITS_RAD, FUEL_AIR_RATIO_LIMITS, NOMINAL_ALTITUDE_M, NOMINAL_MACH
 from hsv_fmu_support.slave import HsvSlave
 from hsv_fmu_support.table import INPUTS, PARAMETERS, boolean, integer, real
 
@@ -86,7 +87,8 @@ _STEP_REALS = ("elevator_cmd_rad", "fuel_air_ratio_cmd", "alpha_ref_rad", "q_ref
 _N_STEP_REALS = len(_STEP_REALS)
 #: the law's parameters of this FMU, read in one call (checked at every state restore)
 _read_parameters = attrgetter(*CONTROLLER_PARAMETERS)
-_ELEVATOR_TRAVEL_RAD = 15.0 * DEG
+_ELEVATOR_TRAVEL_RAD = ELEVATOR_LIMITS_RAD[1]
+_PHI_LO, _PHI_HI = FUEL_AIR_RATIO_LIMITS
 _G = DEFAULT_GOVERNOR
 _L = DEFAULT_OBSERVER_BANDWIDTHS_1_S
 
@@ -98,18 +100,18 @@ class HsvImcController(HsvSlave):
                    "sign-corrected, saturation-aware, designed on the CDM fitted to the truth model; "
                    "by default limit-aware (disturbance observer, command shaping, engine limit)")
     VARIABLES = (
-        real("mach", "input", "measured Mach number [-]", start=8.89),
+        real("mach", "input", "measured Mach number [-]", start=NOMINAL_MACH),
         real("flight_path_angle_rad", "input", "measured flight-path angle gamma [rad]", start=0.0),
         real("alpha_rad", "input", "measured angle of attack [rad]", start=0.035),
         real("pitch_rate_rad_s", "input", "measured pitch rate Q [rad/s]", start=0.0),
-        real("altitude_m", "input", "measured altitude [m]", start=31701.3),
+        real("altitude_m", "input", "measured altitude [m]", start=NOMINAL_ALTITUDE_M),
         real("eta1_m", "input", "measured modal coordinate of bending mode 1 [m]", start=0.0),
         real("eta2_m", "input", "measured modal coordinate of bending mode 2 [m]", start=0.0),
         real("eta3_m", "input", "measured modal coordinate of bending mode 3 [m]", start=0.0),
         real("elevator_rad", "input", "measured elevator position (actuator output) [rad]; used by the"
              " limit-aware law's observer", start=0.18597),
         real("fuel_air_ratio", "input", "measured fuel-to-air ratio (actuator position) [-]", start=0.75),
-        real("mach_ref", "input", "Mach number command M_r [-]", start=8.89),
+        real("mach_ref", "input", "Mach number command M_r [-]", start=NOMINAL_MACH),
         real("gamma_ref_rad", "input", "flight-path angle command gamma_r [rad]", start=0.0),
         _out("elevator_cmd_rad", "elevator command of Eq. 4.82 [rad], not clipped"),
         _out("fuel_air_ratio_cmd", "fuel-to-air ratio command of step 1 [-], not clipped"),
@@ -271,7 +273,7 @@ class HsvImcController(HsvSlave):
             self.iterations = int(o[12])
             self.flags = flags
             self.elevator_cmd_beyond_limit = abs(o[0]) > _ELEVATOR_TRAVEL_RAD
-            self.fuel_air_ratio_cmd_beyond_limit = not (0.1 <= o[8] <= 1.1)
+            self.fuel_air_ratio_cmd_beyond_limit = not (_PHI_LO <= o[8] <= _PHI_HI)
             self.singular = bool(flags & _SINGULAR)
             return
         out = c.evaluate(self.mach, self.flight_path_angle_rad, self.alpha_rad, self.pitch_rate_rad_s,
@@ -286,7 +288,7 @@ class HsvImcController(HsvSlave):
         self.iterations = int(out.iterations)
         self.flags = int(out.flags)
         self.elevator_cmd_beyond_limit = abs(out.elevator_cmd_rad) > _ELEVATOR_TRAVEL_RAD
-        self.fuel_air_ratio_cmd_beyond_limit = not (0.1 <= out.fuel_air_ratio_unconstrained <= 1.1)
+        self.fuel_air_ratio_cmd_beyond_limit = not (_PHI_LO <= out.fuel_air_ratio_unconstrained <= _PHI_HI)
         self.singular = bool(out.flags & _SINGULAR)
 
     def refresh_outputs(self) -> None:

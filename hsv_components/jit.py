@@ -7,10 +7,10 @@ compiler needed) compiles the *same* functions to machine code.  Nothing is writ
 * every hot function is written in the subset numba compiles (floats, tuples, ``math``);
 * where the Python version raises a rich error (:mod:`hsv_components.errors`), the compiled
   version is built with that name bound to a *kernel variant* that returns NaN instead
-  (``KERNEL_VARIANTS`` of :mod:`~hsv_components.gasdynamics` and
-  :mod:`~hsv_components.atmosphere`), and the model's own explicit domain checks call an
+  (``KERNEL_VARIANTS`` of :mod:`~hsv_components.physics.gasdynamics` and
+  :mod:`~hsv_components.physics.atmosphere`), and the model's own explicit domain checks call an
   error hook that, compiled, raises a plain ``ValueError``;
-* the caller (:class:`~hsv_components.truth_model.TruthModel`) catches that and re-runs the
+* the caller (:class:`~hsv_components.physics.truth_model.TruthModel`) catches that and re-runs the
   evaluation in plain Python, where the error is raised with the quantity, its value and
   the allowed range.  The error path is slow; the normal path is compiled.
 
@@ -42,7 +42,7 @@ another CPU model is ignored and the kernel is compiled).
 
 :func:`compile_stats` counts the kernel compilations (cache misses) of the process and their
 time, for the progress output; :func:`on_compile` registers a callback called when one starts.
-:func:`warm_kernels` compiles (or loads) every kernel ahead of time.
+:func:`hsv_components.analysis.kernels.warm_kernels` compiles (or loads) every kernel ahead of time.
 
 Without numba, or with ``HSV_COSIM_JIT=0`` in the environment, :data:`JIT_ENABLED` is False and
 the models run the plain Python functions (same results, slower).
@@ -426,63 +426,3 @@ def _sources_digest(functions: Iterable[Callable], full: bool = False) -> str:
 def error_hook_kernel(code: int, value: float, lower: float, upper: float) -> None:  # pragma: no cover
     """Compiled stand-in of a raising error hook (only ever compiled): a constant message."""
     raise KernelDomainError("hsv_components kernel: domain error (re-run in Python for the details)")
-
-
-#: the kernels :func:`warm_kernels` knows
-KERNEL_TAGS = ("truth_model", "cdm", "limit_aware")
-
-
-def warm_kernels(tags: Iterable[str] = KERNEL_TAGS) -> dict[str, str]:
-    """Compile (or load from the cache) every kernel of the truth model, the CDM and/or the IMC
-    controller (``tags``, of :data:`KERNEL_TAGS`; ``limit_aware``: the thesis's law and the
-    limit-aware step, one kernel) with the argument types the models use: trims at the
-    default condition (thesis Table 4.2), then one call of each derivative and integrator and
-    of each of the controller's entry points (the FMU's step, the reference's right-hand side,
-    the thesis law's evaluation).
-    Returns tag -> cache folder (:data:`KERNEL_FOLDERS`); empty without numba.
-    ``fmus/build.py`` calls it to ship the cache inside the FMUs."""
-    tags = tuple(tags)
-    bad = [t for t in tags if t not in KERNEL_TAGS]
-    if bad:
-        raise ValueError(f"warm_kernels: unknown kernel(s) {bad}; allowed: {list(KERNEL_TAGS)}")
-    if numba is None:
-        return {}
-    import numpy as np
-
-    from . import cdm
-    from .cdm_fit import fitted_cdm_model
-    from .trim import trim
-    from .truth_model import TruthModel
-    from .units import FT
-    mach, altitude_m = 8.89, 104_007.0 * FT
-    if "truth_model" in tags:
-        model = TruthModel()
-        tr = trim(model, mach=mach, altitude_m=altitude_m, gamma_rad=0.0)
-        model.loads(tr.state, tr.input)
-        model.derivatives(0.0, tr.state, tr.input)
-        model.advance(tr.state, tr.input, 0.01)
-        model.advance_adaptive(tr.state, tr.input, 0.01)
-    if "cdm" in tags:
-        design = fitted_cdm_model()
-        speed_of_sound_m_s = design.atmosphere_state(altitude_m)[3]
-        ct = cdm.trim_cdm(design, mach * speed_of_sound_m_s, altitude_m, 0.0)
-        x, u = np.asarray(ct.x, dtype=float), np.asarray(ct.u, dtype=float)
-        cdm.cdm_derivatives(0.0, x, u, design)
-        cdm.cdm_advance(design, x, u, 0.01)
-        cdm.cdm_advance_adaptive(design, x, u, 0.01)
-    if "limit_aware" in tags:
-        from .controller.limit_aware import Measurement, build_controller
-        model = TruthModel()
-        tr = trim(model, mach=mach, altitude_m=altitude_m, gamma_rad=0.0)
-        x = tr.state
-        meas = Measurement(mach, 0.0, float(x[1]), 0.0, altitude_m, (float(x[5]), float(x[7]), float(x[9])),
-                           float(tr.input[0]), float(tr.input[1]))
-        law = build_controller({})
-        law.initialize(meas, mach, 0.0)
-        law.step_vector(mach, 0.0, meas.alpha_rad, 0.0, altitude_m, *meas.eta_m, meas.elevator_rad,
-                        meas.fuel_air_ratio, mach, 0.0, 0.01)
-        law.advance(meas, mach, 0.0, 0.01)
-        law.rhs(meas, mach, 0.0)
-        build_controller({"limit_aware": False}).evaluate(mach, 0.0, meas.alpha_rad, 0.0, altitude_m, meas.eta_m,
-                                                         mach, 0.0, phi_measured=meas.fuel_air_ratio)
-    return {t: KERNEL_FOLDERS[t] for t in tags if t in KERNEL_FOLDERS}

@@ -22,7 +22,7 @@ name), written out as a complete scenario file (``scenario.toml``, runnable alon
 ``hsv-cosim run``) and run by :func:`orchestration.run.run_scenario` in a worker process, in a
 temporary folder.  The variables the criteria, the metrics and the compact history need are
 added to the scenario's output selection.  The worker evaluates the criteria on the recorded
-output grid, computes the tracking metrics (:func:`hsv_components.reference.tracking_metrics`:
+output grid, computes the tracking metrics (:func:`hsv_components.analysis.reference.tracking_metrics`:
 per command, settling of M (0.01) and gamma (0.01 deg), time at the phi and elevator limits,
 peak |alpha - alpha_r|) and down-samples M, gamma, alpha, delta_e, phi onto
 ``history_interval_s`` (NaN after a run that stopped early); it returns all of that (and the

@@ -10,7 +10,7 @@ from typing import Iterable
 
 import numpy as np
 
-from hsv_components.reference import tracking_metrics
+from hsv_components.analysis.reference import tracking_metrics
 
 from .campaign_schema import BandCriterion, CampaignSpec, CompletedCriterion, MaxDurationCriterion
 from .plots import run_series
@@ -124,7 +124,7 @@ def evaluate_criteria(camp: CampaignSpec, t: np.ndarray, cols: dict[str, np.ndar
 
 def run_metrics(cols: dict[str, np.ndarray], metadata: dict, completed: bool, stop_reason: str,
                 stop_time_s: float) -> dict[str, float]:
-    """Tracking metrics per command (:func:`hsv_components.reference.tracking_metrics` on the
+    """Tracking metrics per command (:func:`hsv_components.analysis.reference.tracking_metrics` on the
     run's columns).
 
     Returns

@@ -6,7 +6,7 @@ Sub-commands so far (the truth model, its trim, linearization, calibration and t
   [--multiplier drag_multiplier=1.1 ...]`` (the dispersion multipliers of the truth model)
 * ``hsv-cosim linearize --mach 8.89 --altitude-ft 104007 [--json]``
 * ``hsv-cosim envelope [--json] [-o DIR] [--write]``: the trimmable envelope (trims over M x h,
-  highest trimmable altitude and ceilings per Mach; ``hsv_components/envelope.py``)
+  highest trimmable altitude and ceilings per Mach; ``hsv_components/operating_points/envelope/``)
 * ``hsv-cosim calibrate [--write]``
 * ``hsv-cosim cdm-fit [--write]`` and ``hsv-cosim cdm-validate [--json]``
 * ``hsv-cosim report [-o DIR]``: trims, linearization, CDM fit and validation, with plots.
@@ -35,8 +35,8 @@ from fmus.build import FMUS, default_fmu_dir, shared_kernel_cache
 from fmus.build import main as build_main
 from hsv_components import jit, jsonio
 from hsv_components.errors import HsvError
-from hsv_components.model_mismatch import trajectory_mismatch
-from hsv_components.params import DISPERSION_MULTIPLIERS, default_parameters
+from hsv_components.analysis.model_mismatch import trajectory_mismatch
+from hsv_components.physics.params import DISPERSION_MULTIPLIERS, default_parameters
 from hsv_components.units import DEG, FT
 
 from orchestration import api
@@ -81,8 +81,8 @@ def _multiplier_arg(text: str) -> tuple[str, float]:
 
 def _trim_from_args(args):
     # lazy: the trim loads the numba kernels of the truth model, 0.49 s (measured, -X importtime); only the model commands need it
-    from hsv_components.trim import trim
-    from hsv_components.truth_model import TruthModel
+    from hsv_components.operating_points.trim import trim
+    from hsv_components.physics.truth_model import TruthModel
     p = default_parameters()
     if args.rigid:
         p = p.replace(flexible=False)
@@ -123,7 +123,7 @@ def cmd_trim(args) -> int:
 
 def cmd_linearize(args) -> int:
     # lazy: linearize loads the numba kernels of the truth model, 0.39 s (measured); only this command needs it
-    from hsv_components.linearize import linearize
+    from hsv_components.operating_points.linearize import linearize
     model, tr = _trim_from_args(args)
     lin = linearize(model, tr)
     if args.json:
@@ -159,7 +159,7 @@ def _refuse_overwrite(args, shipped: str) -> bool:
 
 def cmd_envelope(args) -> int:
     # lazy: the envelope loads the numba kernels of the truth model, 0.38 s (measured); only the envelope commands need it
-    from hsv_components.envelope import trim_envelope, write_envelope
+    from hsv_components.operating_points.envelope import trim_envelope, write_envelope
     if _refuse_overwrite(args, "table hsv_components/data/envelope.json"):
         return 2
     emap = trim_envelope()
@@ -180,9 +180,9 @@ def cmd_envelope(args) -> int:
 
 
 def print_envelope_table(emap) -> None:
-    """The per-Mach limits of an :class:`~hsv_components.envelope.EnvelopeMap` (altitudes in ft)."""
+    """The per-Mach limits of an :class:`~hsv_components.operating_points.envelope.EnvelopeMap` (altitudes in ft)."""
     # lazy: the envelope loads the numba kernels of the truth model, 0.38 s (measured); only the envelope commands need it
-    from hsv_components.envelope import load_envelope
+    from hsv_components.operating_points.envelope import load_envelope
     margins = [m for m in emap.phi_margins if m > 0.0]
 
     def ft(h):
@@ -226,15 +226,15 @@ def print_envelope_table(emap) -> None:
 
 def cmd_calibrate(args) -> int:
     # lazy: the calibration loads the numba kernels of the truth model, 0.37 s (measured); only this command needs it
-    from hsv_components import calibration
+    from orchestration.tools import calibrate
     if _refuse_overwrite(args, "calibration hsv_components/data/calibration.json"):
         return 2
-    return calibration.main((["--write"] if args.write else []) + (["--verbose"] if args.verbose else []))
+    return calibrate.main((["--write"] if args.write else []) + (["--verbose"] if args.verbose else []))
 
 
 def cmd_cdm_fit(args) -> int:
     # lazy: the CDM fit loads the numba kernels of the truth model, 0.42 s (measured); only the CDM commands need it
-    from hsv_components import cdm_fit
+    from orchestration.tools import cdm_fit
     if _refuse_overwrite(args, "coefficients hsv_components/data/cdm_coefficients.json"):
         return 2
     return cdm_fit.main(["--write"] if args.write else [])
@@ -242,14 +242,14 @@ def cmd_cdm_fit(args) -> int:
 
 def cmd_cdm_validate(args) -> int:
     # lazy: the CDM fit loads the numba kernels of the truth model, 0.42 s (measured); only the CDM commands need it
-    from hsv_components import cdm_fit
+    from orchestration.tools import cdm_fit
     return cdm_fit.validate_main(["--json"] if args.json else [])
 
 
 def cmd_model_mismatch(args) -> int:
     """The design model against the truth model along the thesis scenario (both laws)."""
     # lazy: the reference loads the numba kernels of the truth model, 0.44 s (measured); only this command needs it
-    from hsv_components import reference as ref
+    from hsv_components.analysis import reference as ref
     out = {}
     for name, limit_aware in (("limit_aware", True), ("thesis_law", False)):
         case = ref.thesis_mach_tracking("exact", output_interval_s=args.interval_s, limit_aware=limit_aware)
@@ -524,7 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
                        " altitude and the ceiling (thrust reserve) per Mach",
                        description="Trim the truth model in level flight on M 8-12 (step 0.25) x"
                        " 85,000-135,000 ft (step 2,500 ft) and refine per Mach the highest trimmable"
-                       " altitude and the ceiling at the phi margins 0.05-0.2 (hsv_components/envelope.py).")
+                       " altitude and the ceiling at the phi margins 0.05-0.2 (hsv_components/operating_points/envelope/).")
     p.add_argument("--json", action="store_true",
                    help="print the full map as strict JSON (null for a missing value) instead of the table")
     p.add_argument("-o", "--output", default=None, metavar="DIR",

@@ -21,8 +21,8 @@ from fmpy import read_model_description
 from fmus.build import FMUS, build_fmu, default_fmu_dir, shared_kernel_cache
 from fmus.hsv_fmu_support import plant
 from hsv_components import jit
-from hsv_components.envelope import explain_untrimmable
-from hsv_components.params import DISPERSION_MULTIPLIERS
+from hsv_components.operating_points.envelope import explain_untrimmable
+from hsv_components.physics.params import DISPERSION_MULTIPLIERS
 
 from .fmi_binding import FmuInstance
 from .master import Connection, Master, MasterError, MasterOptions
@@ -263,7 +263,7 @@ def initial_condition_problems(sc: Scenario) -> list[str]:
     ``init_altitude_m`` and ``init_flight_path_angle_rad`` (with its ``vehicle_parameters_json``,
     ``flexible`` and dispersion multipliers, as the plant FMU trims); a condition without a trim
     is reported with the binding limit and the highest trimmable altitude at that Mach
-    (:func:`hsv_components.envelope.explain_untrimmable`).  Parameters of a wrong type are left
+    (:func:`hsv_components.operating_points.envelope.explain_untrimmable`).  Parameters of a wrong type are left
     to the check against the FMU (nothing is coerced here either)."""
     def number(v) -> bool:
         return isinstance(v, (int, float)) and not isinstance(v, bool)

@@ -18,7 +18,7 @@ The actuators start on the trim, but the IMC controller is designed on the CDM, 
 truth-model trim its first commands are not the trim inputs (Table 3.1 trim: the offset that
 reconciles them is +0.38 deg of elevator and -0.198 of phi) and a trim hold with the thesis's
 law starts with a transient (phi +0.152, alpha 0.18 deg, then a steady gamma of 0.019 deg).  The controller FMU's
-``trim_offset`` option removes it (:mod:`hsv_components.controller.trim_offset`): the initial
+``trim_offset`` option removes it (:mod:`hsv_components.control.trim_offset`): the initial
 links also give it the plant's trim inputs, from which it solves, at initialization, the
 offset that makes its first commands the trim inputs; ``scenarios/trim_hold.toml`` turns it on.
 

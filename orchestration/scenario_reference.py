@@ -1,7 +1,7 @@
 """A scenario's commands through the monolithic reference, in the run result format
 (``hsv-cosim reference``).
 
-:func:`reference_setup` turns a scenario into a :class:`hsv_components.reference.ReferenceCase`
+:func:`reference_setup` turns a scenario into a :class:`hsv_components.analysis.reference.ReferenceCase`
 and the controller (refusing what the reference cannot follow); :func:`run_reference` integrates
 it and writes the result files of a run (CSV/.npz with the co-simulation's column names,
 metadata.json), so that ``hsv-cosim compare`` and ``hsv-cosim plot`` work on it.  The
@@ -18,9 +18,9 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from hsv_components.controller.imc import DEFAULT_GAINS
-from hsv_components.controller.limit_aware import CONTROLLER_PARAMETERS, build_controller
-from hsv_components.reference import Command, ReferenceCase, simulate, with_trim_offset
+from hsv_components.control.imc import DEFAULT_GAINS
+from hsv_components.control.limit_aware import CONTROLLER_PARAMETERS, build_controller
+from hsv_components.analysis.reference import Command, ReferenceCase, simulate, with_trim_offset
 from hsv_components.state import N_STATES, STATE_NAMES
 
 from .limits_report import scenario_limits
@@ -37,7 +37,7 @@ def _reference_controller_parameters() -> tuple[str, ...]:
 
 
 def reference_setup(sc: Scenario, source: str):
-    """The scenario as a :class:`hsv_components.reference.ReferenceCase` and the controller.
+    """The scenario as a :class:`hsv_components.analysis.reference.ReferenceCase` and the controller.
 
     The reference is the truth model + the Table 2.1 actuators + the IMC controller as one ODE,
     started on the trim: it follows the plant's ``init_mach``/``init_altitude_m`` (trim,
@@ -153,8 +153,8 @@ def reference_columns(res, names: dict[str, str]) -> dict[str, Any]:
 
     Parameters
     ----------
-    res : hsv_components.reference.ReferenceResult
-        What :func:`hsv_components.reference.simulate` returned.
+    res : hsv_components.analysis.reference.ReferenceResult
+        What :func:`hsv_components.analysis.reference.simulate` returned.
     names : dict
         ``"plant"``, ``"actuator"``, ``"controller"`` -> instance names (:func:`reference_setup`).
 
@@ -176,7 +176,7 @@ def reference_columns(res, names: dict[str, str]) -> dict[str, Any]:
 
 def run_reference(path: str | Path, out_dir: str | Path, method: str = "dopri54") -> RunResult:
     """The scenario's commands through the monolithic reference
-    (:func:`hsv_components.reference.simulate`, see :func:`reference_setup`; ``method``: the
+    (:func:`hsv_components.analysis.reference.simulate`, see :func:`reference_setup`; ``method``: the
     plants' ``"dopri54"`` (the default) or ``"tsit54"``, or a scipy method such as ``"DOP853"``), written in the
     result format of a run (CSV/.npz with the same column names, metadata.json), so that
     ``hsv-cosim compare`` and ``hsv-cosim plot`` work on it.  Columns of the scenario's

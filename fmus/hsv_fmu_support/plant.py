@@ -33,17 +33,18 @@ import numpy as np
 
 from hsv_components.errors import OutOfDomainError
 from hsv_components.integrators import substeps
-from hsv_components.params import DISPERSION_MULTIPLIERS, VehicleParameters, default_parameters
+from hsv_components.physics.params import (DISPERSION_MULTIPLIERS, VehicleParameters,
+                                           default_parameters)
 from hsv_components.state import STATE_NAMES, StateIndex
-from hsv_components.units import FT
+from hsv_components.thesis import NOMINAL_ALTITUDE_M, NOMINAL_MACH
 
 from .slave import HsvSlave
 from .stop_codes import stop_code
 from .table import INPUTS, PARAMETERS, VarSpec, boolean, integer, real, string
 
 #: default initial condition: thesis Tables 3.1/4.2 (M 8.89, 104,007 ft, level flight)
-DEFAULT_INIT_MACH = 8.89
-DEFAULT_INIT_ALTITUDE_M = 104_007.0 * FT
+DEFAULT_INIT_MACH = NOMINAL_MACH
+DEFAULT_INIT_ALTITUDE_M = NOMINAL_ALTITUDE_M
 #: largest allowed internal RK4 step [s]: RK4 is stable for omega h < 2.8; the third bending
 #: mode (109.1 rad/s) needs h < 0.0257 s, so 0.02 s keeps a margin
 INTERNAL_STEP_MAX_LIMIT_S = 0.02
@@ -194,7 +195,7 @@ def plant_variables(model_kind: str, choking: VarSpec | None,
                       + " (init_mode 1)", start=_EXPLICIT_START.get(name, 0.0), min=lo, max=hi))
     v += [
         string("vehicle_parameters_json", "parameter", "empty: the calibrated vehicle parameter"
-               " set (hsv_components.params.default_parameters); else a JSON object of"
+               " set (hsv_components.physics.params.default_parameters); else a JSON object of"
                " VehicleParameters fields (SI) that override it, e.g. {\"mass_kg_m\": 3000}",
                start=""),
         boolean("flexible", "parameter", "True: the three bending modes are simulated; False:"
@@ -226,7 +227,7 @@ def vehicle_parameters(json_text: str, flexible: bool,
                        multipliers: dict[str, float] | None = None) -> VehicleParameters:
     """The calibrated parameter record with the JSON overrides and ``flexible`` applied, then the
     dispersion ``multipliers`` (plant parameters of the names in
-    :data:`~hsv_components.params.DISPERSION_MULTIPLIERS`) multiplied onto the record's values."""
+    :data:`~hsv_components.physics.params.DISPERSION_MULTIPLIERS`) multiplied onto the record's values."""
     scale = dict(multipliers or {})
     for name, k in scale.items():
         if name not in DISPERSION_MULTIPLIERS:

@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from hsv_components import jit
+from hsv_components.analysis import kernels
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.skipif(not jit.JIT_ENABLED, reason="numba not available or HSV_COSIM_JIT=0")
@@ -27,13 +28,14 @@ pytestmark = pytest.mark.skipif(not jit.JIT_ENABLED, reason="numba not available
 #: the CDM derivative once, then what the process compiled and where the cache is
 CHILD = textwrap.dedent("""
     import json, numpy as np
-    from hsv_components import cdm, jit
-    from hsv_components.cdm_fit import fitted_cdm_model
+    from hsv_components.design_model import cdm
+    from hsv_components import jit
+    from hsv_components.design_model.cdm_fit import fitted_cdm_model
     x = np.array([2700.0, 0.035, 0.0, 31700.0, 0.035, 0, 0, 0, 0, 0, 0])
     fast = cdm.cdm_derivatives(0.0, x, [0.186, 0.748], fitted_cdm_model())
     slow = np.empty(11)
     cdm.cdm_derivatives_flat(fitted_cdm_model()._k, list(x), [0.186, 0.748], slow)
-    d = cdm._CDM_KERNEL["cdm_derivatives_flat"]
+    d = cdm.CDM_KERNEL["cdm_derivatives_flat"]
     st = jit.cache_status()
     print(json.dumps({"compiled": jit.compile_stats().count,
                       "hits": sum(d.stats.cache_hits.values()),
@@ -165,4 +167,4 @@ def test_the_digest_does_not_depend_on_where_the_library_is(tmp_path):
 
 def test_warm_kernels_names_an_unknown_kernel():
     with pytest.raises(ValueError, match=r"unknown kernel\(s\) \['cmd'\]; allowed: \['truth_model', 'cdm', 'limit_aware'\]"):
-        jit.warm_kernels(("truth_model", "cmd"))
+        kernels.warm_kernels(("truth_model", "cmd"))
