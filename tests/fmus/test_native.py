@@ -128,8 +128,13 @@ def test_a_state_passed_in_is_overwritten_and_reset_gives_a_fresh_slave(open_fmu
 
 
 def test_a_keyboard_interrupt_inside_a_step_is_handed_back_to_the_host(open_fmu, monkeypatch):
-    h = open_fmu(ACTUATOR).initialize()
-    cls = sys.modules["hsv_actuator_fmu"].HsvActuator
+    h = open_fmu(ACTUATOR, instance_name="interrupted").initialize()
+    # the class of the very slave the FMI library drives (an earlier test of the session may
+    # have loaded another copy of the script module under the same name)
+    live = [o for o in gc.get_objects()
+            if type(o).__name__ == "HsvActuator" and getattr(o, "instance_name", None) == "interrupted"]
+    assert len(live) == 1, live
+    cls = type(live[0])
 
     def interrupted(self, current_time, step_size):
         raise KeyboardInterrupt
