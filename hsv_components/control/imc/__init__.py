@@ -169,8 +169,8 @@ from .controller import ImcController
 from .gains import (ImcGains, TABLE_4_3, DEFAULT_GAINS, OPERATING_ALPHA_RANGE_RAD, S2_BOUNDS_RAD,
                     ALPHA_REF_LIMITS_RAD, TABLE_4_2_MACH, TABLE_4_2_ALTITUDE_M, SCENARIO_MACHS)
 from .fits import DriverFits, fit_driver_functions, trim_at_mach, scenario_trims, default_cdm
-from .law import (ImcFlag, ImcOutput, N_LAW_CONSTANTS, N_LAW_PARTS, N_LAW_OUTPUTS, N_WARM_START,
-                  P_VELOCITY, law_output, law_prepare, law_rates, law_evaluate_at, law_evaluate,
+from .law_layout import ImcFlag, N_LAW_CONSTANTS, N_LAW_PARTS, N_LAW_OUTPUTS, N_WARM_START, P_VELOCITY
+from .law import (ImcOutput, law_output, law_prepare, law_rates, law_evaluate_at, law_evaluate,
                   law_kernel_functions, law_kernels)
 from .design import driver_fit_report, routh_check, closed_loop_jacobian, closed_loop_eigenvalues
 

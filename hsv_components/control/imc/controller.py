@@ -1,5 +1,6 @@
 """The IMC controller: :class:`ImcController`, the law set up on a CDM with its gains and fits,
-evaluated in plain Python or compiled (:mod:`~hsv_components.control.imc.law`).
+evaluated in plain Python or compiled (:mod:`~hsv_components.control.imc.law`,
+:mod:`~hsv_components.control.imc.step1`).
 """
 from __future__ import annotations
 
@@ -15,9 +16,9 @@ from ...jit import JIT_ENABLED
 from ...units import DEG
 from .gains import ALPHA_REF_LIMITS_RAD, DEFAULT_GAINS, ImcGains
 from .fits import DriverFits, default_cdm, fit_driver_functions
-from .law import (ImcOutput, N_LAW_CONSTANTS, N_LAW_OUTPUTS, N_LAW_PARTS, N_WARM_START, W_AR, W_ARF,
-                  W_DZ, W_SLOPE, W_WARM, law_evaluate_at, law_kernels, law_output, law_prepare,
-                  law_rates)
+from .law import ImcOutput, law_evaluate_at, law_kernels, law_output, law_prepare, law_rates
+from .law_layout import (N_LAW_CONSTANTS, N_LAW_OUTPUTS, N_LAW_PARTS, N_WARM_START, W_AR, W_ARF, W_DZ,
+                         W_SLOPE, W_WARM)
 
 
 # ----------------------------------------------------------------------------------------
@@ -63,9 +64,10 @@ class ImcController:
         (:data:`hsv_components.jit.JIT_ENABLED`); True without numba raises ValueError.
         :meth:`evaluate_at` always runs in Python.
     direct_solve : bool
-        Exact variant: solve step 1 and 4.79 as one system first (:func:`_solve_exact_direct`,
-        default); False runs the secant iteration of the thesis's algorithm at every call (for
-        comparison; the results agree to rounding).
+        Exact variant: solve step 1 and 4.79 as one system first
+        (:func:`~hsv_components.control.imc.step1.solve_exact_direct`, default); False runs
+        the secant iteration of the thesis's algorithm at every call (for comparison; the
+        results agree to rounding).
 
     Warm start
     ----------
@@ -149,7 +151,8 @@ class ImcController:
               float(ATMOSPHERE_CODES[veh.atmosphere]), 0.0 if r_e is None else 1.0,
               1.0 if self.direct_solve else 0.0]
         assert len(k) == N_LAW_CONSTANTS
-        #: the law's constants (indices _K_*): a list for the plain-Python path ...
+        #: the law's constants (indices K_* of :mod:`~hsv_components.control.imc.law_layout`):
+        #: a list for the plain-Python path ...
         self._k = [float(v) for v in k]
         kern = law_kernels() if self.jit else {}
         self._kern = kern.get("law_evaluate")
@@ -237,7 +240,8 @@ class ImcController:
     def prepare(self, mach: float, gamma: float, alpha: float, altitude_m: float,
                 eta: Sequence[float] | None) -> list:
         """The CDM coefficients at a measured state (step 0 of :meth:`evaluate`): a point
-        (a list indexed by the ``_P_*`` constants, :func:`law_prepare`).
+        (a list indexed by the ``P_*`` constants of :mod:`~hsv_components.control.imc.law_layout`,
+        :func:`law_prepare`).
 
         One point serves the law (:meth:`evaluate_at`) and the design model's rates
         (:meth:`rates`, used by the disturbance observer), so the coefficients are computed once
