@@ -102,7 +102,22 @@ def plume_pressure_integrals(exit_pressure_Pa: float, ambient_pressure_Pa: float
 
 
 def plume_pressure(exit_pressure_Pa: float, ambient_pressure_Pa: float, s_over_length: float) -> float:
-    """Plume-law surface pressure p(s) [Pa] at s/L in [0, 1] (see :func:`plume_pressure_integrals`)."""
+    """Plume-law surface pressure p(s) [Pa] at s/L in [0, 1] (see :func:`plume_pressure_integrals`).
+
+    Parameters
+    ----------
+    exit_pressure_Pa : float
+        Nozzle exit-plane pressure p_e [Pa] (the plume pressure at s/L = 0).
+    ambient_pressure_Pa : float
+        Freestream (ambient) pressure p_inf [Pa], positive (the plume pressure at s/L = 1).
+    s_over_length : float
+        Position along the plume surface as a fraction of its length, s/L [-], in [0, 1].
+
+    Returns
+    -------
+    float
+        p(s) = p_e / (1 + (s/L)(p_e/p_inf - 1)) [Pa].
+    """
     return exit_pressure_Pa / (1.0 + s_over_length * (exit_pressure_Pa / ambient_pressure_Pa - 1.0))
 
 

@@ -65,12 +65,34 @@ class AtmosphereState:
 
 
 def geopotential_altitude_m(altitude_m: float) -> float:
-    """Geopotential altitude H = r0 h / (r0 + h) [m] of a geometric altitude h [m] (US1976 Eq. 18)."""
+    """Geopotential altitude H = r0 h / (r0 + h) [m] of a geometric altitude h [m] (US1976 Eq. 18).
+
+    Parameters
+    ----------
+    altitude_m : float
+        Geometric altitude h [m].
+
+    Returns
+    -------
+    float
+        Geopotential altitude H [m].
+    """
     return US1976_EARTH_RADIUS_M * altitude_m / (US1976_EARTH_RADIUS_M + altitude_m)
 
 
 def us1976_state(altitude_m: float) -> tuple[float, float, float, float]:
     """US1976 (T [K], p [Pa], rho [kg/m^3], a [m/s]) at geometric altitude [m], as a tuple.
+
+    Parameters
+    ----------
+    altitude_m : float
+        Geometric altitude [m], in [0, 86 000].
+
+    Returns
+    -------
+    tuple of float
+        ``(T, p, rho, a)``: temperature [K], pressure [Pa], density [kg/m^3] and speed of
+        sound [m/s].
 
     Raises
     ------
@@ -105,7 +127,23 @@ def _us1976_core(altitude_m: float) -> tuple[float, float, float, float]:
 
 
 def us1976(altitude_m: float) -> AtmosphereState:
-    """US Standard Atmosphere 1976 at geometric altitude ``altitude_m`` [m]; see :func:`us1976_state`."""
+    """US Standard Atmosphere 1976 at geometric altitude ``altitude_m`` [m]; see :func:`us1976_state`.
+
+    Parameters
+    ----------
+    altitude_m : float
+        Geometric altitude [m], in [0, 86 000].
+
+    Returns
+    -------
+    AtmosphereState
+        Temperature [K], pressure [Pa], density [kg/m^3] and speed of sound [m/s].
+
+    Raises
+    ------
+    OutOfDomainError
+        If the altitude is outside [0, 86 km] (from :func:`us1976_state`).
+    """
     return AtmosphereState(*us1976_state(altitude_m))
 
 
@@ -117,6 +155,17 @@ PARKER_HS_M = 21_358.8 * FT
 
 def parker_exponential_state(altitude_m: float) -> tuple[float, float, float, float]:
     """Exponential density of Parker et al. with US1976 temperature; (T, p, rho, a) tuple.
+
+    Parameters
+    ----------
+    altitude_m : float
+        Geometric altitude [m], within the US1976 range [0, 86 000].
+
+    Returns
+    -------
+    tuple of float
+        ``(T, p, rho, a)``: temperature [K], pressure [Pa], density [kg/m^3] and speed of
+        sound [m/s]; T and a are those of US1976, rho is the exponential density.
 
     Raises
     ------
@@ -139,7 +188,23 @@ def _parker_from_us1976(altitude_m: float, t: float, a: float) -> tuple[float, f
 
 
 def parker_exponential(altitude_m: float) -> AtmosphereState:
-    """Parker et al. exponential atmosphere at ``altitude_m`` [m]; see :func:`parker_exponential_state`."""
+    """Parker et al. exponential atmosphere at ``altitude_m`` [m]; see :func:`parker_exponential_state`.
+
+    Parameters
+    ----------
+    altitude_m : float
+        Geometric altitude [m], within the US1976 range [0, 86 000].
+
+    Returns
+    -------
+    AtmosphereState
+        Temperature [K], pressure [Pa], density [kg/m^3] and speed of sound [m/s].
+
+    Raises
+    ------
+    OutOfDomainError
+        If the altitude is outside the US1976 range (from :func:`parker_exponential_state`).
+    """
     return AtmosphereState(*parker_exponential_state(altitude_m))
 
 
@@ -151,6 +216,16 @@ ATMOSPHERE_MODELS: dict[str, Callable[[float], tuple[float, float, float, float]
 
 def atmosphere_function(name: str) -> Callable[[float], tuple[float, float, float, float]]:
     """The (T, p, rho, a) tuple function of the atmosphere model called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`ATMOSPHERE_MODELS`.
+
+    Returns
+    -------
+    callable
+        ``f(altitude_m) -> (T [K], p [Pa], rho [kg/m^3], a [m/s])``.
 
     Raises
     ------

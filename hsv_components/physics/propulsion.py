@@ -34,7 +34,25 @@ _EXP_P = GAMMA_AIR / (GAMMA_AIR - 1.0)
 
 def choking_error(choking_ratio: float, fuel_air_ratio: float, combustor_mach: float,
                   unused: float) -> None:
-    """Raise the :class:`ThermalChokingError` of the combustor (error hook of the kernel)."""
+    """Raise the :class:`ThermalChokingError` of the combustor (error hook of the kernel).
+
+    Parameters
+    ----------
+    choking_ratio : float
+        Total-temperature ratio to choking of the combustor [-] (reported as the quantity
+        ``total_temperature_ratio_to_choking`` against the range [0, 1]).
+    fuel_air_ratio : float
+        Fuel-air ratio of the combustor [-] (in the error's context).
+    combustor_mach : float
+        Mach number at the combustor entry [-] (in the error's context).
+    unused : float
+        Not used (keeps the signature of the kernel's error hook).
+
+    Raises
+    ------
+    ThermalChokingError
+        Always.
+    """
     raise ThermalChokingError("total_temperature_ratio_to_choking", choking_ratio, 0.0, 1.0,
                               context=f"scramjet combustor at fuel_air_ratio={fuel_air_ratio:.6g},"
                                       f" combustor entry mach={combustor_mach:.6g}",

@@ -59,7 +59,20 @@ def cantilever_shape(mode: int, xi: np.ndarray | float) -> np.ndarray | float:
 
 
 def cantilever_slope(mode: int, xi: np.ndarray | float) -> np.ndarray | float:
-    """d psi / d xi of :func:`cantilever_shape`."""
+    """d psi / d xi of :func:`cantilever_shape`.
+
+    Parameters
+    ----------
+    mode : int
+        Mode index into :data:`CANTILEVER_BETA` (0, 1 or 2).
+    xi : float or numpy.ndarray
+        Normalised position along the beam, x/L [-]; arrays are evaluated elementwise.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        d psi / d xi [-], the same shape as ``xi``.
+    """
     b = CANTILEVER_BETA[mode]
     s = _sigma(b)
     bx = b * np.asarray(xi, dtype=float)
@@ -119,7 +132,20 @@ class ModalModel:
 
 
 def modal_model(p: VehicleParameters) -> ModalModel:
-    """Build the :class:`ModalModel` of a parameter record (modal masses by quadrature)."""
+    """Build the :class:`ModalModel` of a parameter record (modal masses by quadrature).
+
+    Parameters
+    ----------
+    p : VehicleParameters
+        The parameter record; uses ``length_m`` [m], ``cg_x_m`` [m],
+        ``mode_aft_to_fore_amplitude`` and ``dispersed_mass_kg_m`` [kg/m] (96-point
+        Gauss-Legendre quadrature on each side of the centre of gravity).
+
+    Returns
+    -------
+    ModalModel
+        The modal model with the three modal masses [kg].
+    """
     proto = ModalModel(p.length_m, p.cg_x_m, tuple(p.mode_aft_to_fore_amplitude), (1.0, 1.0, 1.0))
     mass_per_length = p.dispersed_mass_kg_m / p.length_m  # with mass_multiplier
     nodes, weights = np.polynomial.legendre.leggauss(96)

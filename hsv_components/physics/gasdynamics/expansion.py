@@ -125,6 +125,22 @@ def pm_inverse(nu: float, gamma: float, c: float, nu_max: float) -> float:
     once the step is below 1e-7 of min(u, 1-u), which leaves a relative error in M below
     about 3e-14 (quadratic convergence, verified against 40-digit arithmetic).
     For gamma = 1.4 this takes one iteration, for other gammas two to four.
+
+    Parameters
+    ----------
+    nu : float
+        Prandtl-Meyer angle [rad], in (0, nu_max).
+    gamma : float
+        Ratio of specific heats [-].
+    c : float
+        sqrt((gamma + 1)/(gamma - 1)) [-].
+    nu_max : float
+        (c - 1) pi/2 [rad], the angle of expansion to vacuum.
+
+    Returns
+    -------
+    float
+        Mach number M >= 1 with nu(M) = ``nu``.
     """
     k = 0.5 * (gamma - 1.0)
     y = (nu / nu_max) ** (2.0 / 3.0)
@@ -260,7 +276,26 @@ def prandtl_meyer_expansion(mach: float, turn_rad: float,
 def pm_expansion_core(mach: float, turn_rad: float, gamma: float, c: float,
                        nu_max: float) -> tuple[float, float, float]:
     """:func:`prandtl_meyer_expansion` for M1 >= 1 without argument checks; NaNs outside
-    0 < turn < nu_max - nu(M1) (``c``, ``nu_max`` as in :func:`pm_inverse`)."""
+    0 < turn < nu_max - nu(M1) (``c``, ``nu_max`` as in :func:`pm_inverse`).
+
+    Parameters
+    ----------
+    mach : float
+        Upstream Mach number M1 >= 1.
+    turn_rad : float
+        Expansion (turning) angle [rad].
+    gamma : float
+        Ratio of specific heats [-].
+    c : float
+        sqrt((gamma + 1)/(gamma - 1)) [-].
+    nu_max : float
+        (c - 1) pi/2 [rad].
+
+    Returns
+    -------
+    tuple of float
+        ``(M2, p2/p1, T2/T1)``; ``(M1, 1, 1)`` for a zero turn, NaNs outside the range.
+    """
     x = sqrt((mach - 1.0) * (mach + 1.0))
     nu1 = c * atan(x / c) - atan(x)
     return pm_expansion_from_angle_core(mach, nu1, turn_rad, gamma, c, nu_max)
@@ -269,7 +304,29 @@ def pm_expansion_core(mach: float, turn_rad: float, gamma: float, c: float,
 def pm_expansion_from_angle_core(mach: float, nu1: float, turn_rad: float, gamma: float, c: float,
                                   nu_max: float) -> tuple[float, float, float]:
     """:func:`pm_expansion_core` with nu(M1) = ``nu1`` given (the expression of
-    :func:`prandtl_meyer_angle_rad`, so that the result is the same to the bit)."""
+    :func:`prandtl_meyer_angle_rad`, so that the result is the same to the bit).
+
+    Parameters
+    ----------
+    mach : float
+        Upstream Mach number M1 >= 1.
+    nu1 : float
+        Prandtl-Meyer angle nu(M1) [rad].
+    turn_rad : float
+        Expansion (turning) angle [rad]; valid in 0 < turn < nu_max - nu1.
+    gamma : float
+        Ratio of specific heats [-].
+    c : float
+        sqrt((gamma + 1)/(gamma - 1)) [-].
+    nu_max : float
+        (c - 1) pi/2 [rad].
+
+    Returns
+    -------
+    tuple of float
+        ``(M2, p2/p1, T2/T1)``; ``(M1, 1, 1)`` for a zero turn, NaNs otherwise outside the
+        range.
+    """
     nu2 = nu1 + turn_rad
     if not (0.0 < turn_rad and nu2 < nu_max):
         if turn_rad == 0.0:
@@ -286,6 +343,30 @@ def prandtl_meyer_expansion_from_angle(mach: float, nu1_rad: float, turn_rad: fl
     """:func:`prandtl_meyer_expansion` when ``nu1_rad`` = :func:`prandtl_meyer_angle_rad`
     (mach, gamma) is already known (the caller's check against the vacuum limit needs it): the
     same result to the bit and the same errors, without evaluating nu(M1) a second time.
+
+    Parameters
+    ----------
+    mach : float
+        Upstream Mach number M1, in [1, MACH_MAX].
+    nu1_rad : float
+        Prandtl-Meyer angle nu(M1) [rad] from :func:`prandtl_meyer_angle_rad`.
+    turn_rad : float
+        Expansion (turning) angle [rad], in [0, nu_max - nu(M1)).
+    gamma : float, optional
+        Ratio of specific heats [-] (default: air, 1.4).
+
+    Returns
+    -------
+    tuple of float
+        ``(M2, p2/p1, T2/T1)``.
+
+    Raises
+    ------
+    PrandtlMeyerRangeError
+        For a negative or NaN turn or an expansion to vacuum (as
+        :func:`prandtl_meyer_expansion`).
+    OutOfDomainError
+        For M1 < 1, NaN or above MACH_MAX, or an invalid gamma.
     """
     if gamma == GAMMA_AIR and 1.0 <= mach <= MACH_MAX:
         result = pm_expansion_from_angle_core(mach, nu1_rad, turn_rad, gamma, _PM_C_AIR,

@@ -112,6 +112,18 @@ def area_hyperbola_constants(gamma: float, supersonic: bool) -> tuple[float, flo
     (supersonic, M -> infinity) or s = 1, L_inf = e ln((g+1)/2) (subsonic, M -> 0), with
     e = (g+1)/(2(g-1)).  Its explicit inverse (see :func:`mach_from_log_area`) has an error
     below 8 % of ln M on either branch for any gamma in [GAMMA_MIN, GAMMA_MAX].
+
+    Parameters
+    ----------
+    gamma : float
+        Ratio of specific heats [-], in [GAMMA_MIN, GAMMA_MAX].
+    supersonic : bool
+        True for the supersonic branch (M > 1), False for the subsonic one.
+
+    Returns
+    -------
+    tuple of float
+        ``(L0, d, p)``, the hyperbola's constants [-].
     """
     e = 0.5 * (gamma + 1.0) / (gamma - 1.0)
     a = 2.0 / (gamma + 1.0)
@@ -148,6 +160,20 @@ def mach_from_log_area(log_area: float, supersonic: bool, gamma: float) -> float
     error in M below ~2e-14 (checked against 40-digit arithmetic for gamma in [1.05, 5/3],
     1e-8 < |ln M| and A/A* <= 1e100).  The log1p/expm1 form keeps ln(A/A*) ~ 2 x^2/(g+1)
     accurate next to M = 1, where its two terms cancel.
+
+    Parameters
+    ----------
+    log_area : float
+        ln(A/A*) [-], in (0, ln AREA_RATIO_MAX].
+    supersonic : bool
+        True for the supersonic root (M > 1), False for the subsonic one.
+    gamma : float
+        Ratio of specific heats [-].
+
+    Returns
+    -------
+    float
+        Mach number [-].
     """
     if gamma == GAMMA_AIR:
         l0, d, p = _AREA_GUESS_AIR_SUP if supersonic else _AREA_GUESS_AIR_SUB
@@ -285,7 +311,23 @@ def mach_after_area_change(mach_in: float, area_ratio_out_in: float,
 
 def area_change_core(mach_in: float, area_ratio_out_in: float, gamma: float) -> float:
     """:func:`mach_after_area_change` for valid arguments without checks; NaN when
-    A_out/A* falls outside [1, AREA_RATIO_MAX] (kernel-compatible core)."""
+    A_out/A* falls outside [1, AREA_RATIO_MAX] (kernel-compatible core).
+
+    Parameters
+    ----------
+    mach_in : float
+        Inlet Mach number [-]; its side of M = 1 selects the branch.
+    area_ratio_out_in : float
+        Area ratio A_out/A_in [-].
+    gamma : float
+        Ratio of specific heats [-].
+
+    Returns
+    -------
+    float
+        Outlet Mach number [-]; ``mach_in`` for an area ratio of 1, 1.0 at A_out/A* = 1,
+        NaN when A_out/A* is outside [1, AREA_RATIO_MAX].
+    """
     if area_ratio_out_in == 1.0:
         return mach_in
     ie = 2.0 * (gamma - 1.0) / (gamma + 1.0)  # 1/e

@@ -31,18 +31,57 @@ AREA_RATIO_MAX: float = 1.0e100
 # ---------------------------------------------------------------------------------------
 
 def gamma_error(gamma: float) -> OutOfDomainError:
-    """The error for a ratio of specific heats outside [GAMMA_MIN, GAMMA_MAX]."""
+    """The error for a ratio of specific heats outside [GAMMA_MIN, GAMMA_MAX].
+
+    Parameters
+    ----------
+    gamma : float
+        The offending ratio of specific heats [-].
+
+    Returns
+    -------
+    OutOfDomainError
+        The error (not raised), quantity ``"gamma"``, range [GAMMA_MIN, GAMMA_MAX].
+    """
     return OutOfDomainError("gamma", gamma, GAMMA_MIN, GAMMA_MAX,
                             detail="ratio of specific heats of a calorically perfect gas")
 
 
 def mach_error(mach: float, lower: float, context: str,
                 detail: str = "") -> OutOfDomainError:
-    """The error for a Mach number outside [``lower``, MACH_MAX] (``context``: the relation)."""
+    """The error for a Mach number outside [``lower``, MACH_MAX] (``context``: the relation).
+
+    Parameters
+    ----------
+    mach : float
+        The offending Mach number [-].
+    lower : float
+        Lower end of the allowed range [-].
+    context : str
+        The relation that was evaluated (in the message).
+    detail : str, optional
+        Further explanation for the message.
+
+    Returns
+    -------
+    OutOfDomainError
+        The error (not raised), quantity ``"mach"``, range [``lower``, MACH_MAX].
+    """
     return OutOfDomainError("mach", mach, lower, MACH_MAX, context=context, detail=detail)
 
 
 def check_gamma(gamma: float) -> None:
-    """Raise :func:`gamma_error` unless GAMMA_MIN <= ``gamma`` <= GAMMA_MAX."""
+    """Raise :func:`gamma_error` unless GAMMA_MIN <= ``gamma`` <= GAMMA_MAX.
+
+    Parameters
+    ----------
+    gamma : float
+        Ratio of specific heats [-].
+
+    Raises
+    ------
+    OutOfDomainError
+        If ``gamma`` is outside [GAMMA_MIN, GAMMA_MAX] (or NaN).
+    """
     if not (GAMMA_MIN <= gamma <= GAMMA_MAX):
         raise gamma_error(gamma)

@@ -106,6 +106,20 @@ def rayleigh_mach_squared(ratio: float, supersonic: bool, gamma: float) -> float
     z = M^2, whose discriminant is 4 (g+1)^2 (1 - r).  With q = g + 1 - g r >= 1 and
     w = (g+1) sqrt(1-r): subsonic z = r/(q + w) (no cancellation), supersonic
     z = (q + w)/(1 - g^2 (1 - r)), which exists only for r > (g^2-1)/g^2 (M < infinity).
+
+    Parameters
+    ----------
+    ratio : float
+        Tt/Tt* [-], in [0, 1].
+    supersonic : bool
+        True for the supersonic root, False for the subsonic one.
+    gamma : float
+        Ratio of specific heats [-].
+
+    Returns
+    -------
+    float
+        M^2 [-], or -1.0 when the supersonic root does not exist.
     """
     q = gamma + 1.0 - gamma * ratio
     w = (gamma + 1.0) * sqrt(1.0 - ratio)
@@ -238,7 +252,23 @@ def rayleigh_heat_core(mach_in: float, total_temperature_ratio_out_in: float,
                         gamma: float) -> tuple[float, float, float]:
     """:func:`rayleigh_heat_addition` for a valid ``mach_in`` and gamma without checks; NaNs
     when the flow would choke, for a non-positive or non-finite ratio, or below the
-    supersonic limit (kernel-compatible core)."""
+    supersonic limit (kernel-compatible core).
+
+    Parameters
+    ----------
+    mach_in : float
+        Inlet Mach number [-]; its side of M = 1 selects the branch.
+    total_temperature_ratio_out_in : float
+        Tt_out/Tt_in [-], positive and finite.
+    gamma : float
+        Ratio of specific heats [-].
+
+    Returns
+    -------
+    tuple of float
+        ``(M_out, p_out/p_in, T_out/T_in)``; ``(mach_in, 1, 1)`` for a ratio of 1, NaNs
+        otherwise outside the range.
+    """
     m2 = mach_in * mach_in
     d_in = 1.0 + gamma * m2
     r_in = 2.0 * (gamma + 1.0) * m2 * (1.0 + 0.5 * (gamma - 1.0) * m2) / (d_in * d_in)

@@ -221,7 +221,20 @@ def max_deflection_rad(mach: float, gamma: float = GAMMA_AIR) -> float:
 
 
 def max_deflection_core(mach: float, gamma: float) -> float:
-    """theta_max of :func:`max_deflection_rad` without argument checks (kernel-compatible)."""
+    """theta_max of :func:`max_deflection_rad` without argument checks (kernel-compatible).
+
+    Parameters
+    ----------
+    mach : float
+        Upstream Mach number M1 >= 1.
+    gamma : float
+        Ratio of specific heats [-].
+
+    Returns
+    -------
+    float
+        Maximum deflection theta_max [rad] for an attached shock; 0.0 at M1 = 1.
+    """
     m2 = mach * mach
     gp1 = gamma + 1.0
     s2 = ((0.25 * gp1 * m2 - 1.0
@@ -326,6 +339,20 @@ def oblique_shock_core(mach: float, deflection_rad: float,
 
     Returns NaNs when the shock is detached (the kernel-compatible core; see
     :mod:`hsv_components.jit`).
+
+    Parameters
+    ----------
+    mach : float
+        Upstream Mach number M1 > 1.
+    deflection_rad : float
+        Flow deflection theta [rad], in (1e-100, pi/2).
+    gamma : float
+        Ratio of specific heats [-].
+
+    Returns
+    -------
+    tuple of float
+        ``(beta [rad], M2, p2/p1, T2/T1)`` of the weak shock; NaNs when detached.
     """
     tb, m2, p21, t21 = oblique_shock_tan_core(mach, deflection_rad, gamma)
     return atan(tb), m2, p21, t21
@@ -336,7 +363,22 @@ def oblique_shock_tan_core(mach: float, deflection_rad: float,
     """:func:`oblique_shock_core` with tan(beta) in place of beta: ``(tan_beta, M2, p2/p1,
     T2/T1)``.  The callers that need only the downstream state (:func:`oblique_shock_flow`)
     save the arctangent (a compiled caller does not inline the core, so the unused atan of
-    the wave angle would otherwise be evaluated)."""
+    the wave angle would otherwise be evaluated).
+
+    Parameters
+    ----------
+    mach : float
+        Upstream Mach number M1 > 1.
+    deflection_rad : float
+        Flow deflection theta [rad], in (1e-100, pi/2).
+    gamma : float
+        Ratio of specific heats [-].
+
+    Returns
+    -------
+    tuple of float
+        ``(tan(beta), M2, p2/p1, T2/T1)`` of the weak shock; NaNs when detached.
+    """
     gp1 = gamma + 1.0
     k = 0.5 * (gamma - 1.0)
     m2 = mach * mach
@@ -372,6 +414,27 @@ def oblique_shock_flow(mach: float, deflection_rad: float,
 
     The last three values of :func:`oblique_shock` (bit for bit, the same errors), without the
     wave angle; compiled (:data:`KERNEL_VARIANTS`) it skips the wave angle's arctangent.
+
+    Parameters
+    ----------
+    mach : float
+        Upstream Mach number M1 > 1.
+    deflection_rad : float
+        Flow deflection theta [rad], in [0, theta_max].
+    gamma : float, optional
+        Ratio of specific heats [-] (default: air, 1.4).
+
+    Returns
+    -------
+    tuple of float
+        ``(M2, p2/p1, T2/T1)``.
+
+    Raises
+    ------
+    DetachedShockError
+        When the deflection exceeds :func:`max_deflection_rad` (as :func:`oblique_shock`).
+    OutOfDomainError
+        For M1 <= 1, a negative or NaN deflection, or an invalid gamma.
     """
     _, m2, pr, tr = oblique_shock(mach, deflection_rad, gamma)
     return m2, pr, tr
