@@ -81,7 +81,30 @@ def _params(base: VehicleParameters, values) -> VehicleParameters:
 
 
 def target_residuals(params: VehicleParameters, guesses: dict | None = None) -> tuple[np.ndarray, list]:
-    """Scaled residuals (model - target)/tolerance of every target, and the trims."""
+    """Scaled residuals (model - target)/tolerance of every target, and the trims.
+
+    Parameters
+    ----------
+    params : VehicleParameters
+        The candidate parameter record.
+    guesses : dict, optional
+        Starting trims by target name (:class:`TrimResult`); when given, it is updated in
+        place with the new trims (warm starts for the next call).
+
+    Returns
+    -------
+    residuals : numpy.ndarray
+        Weighted (model - target)/tolerance of each alpha, elevator and fuel-air ratio target
+        that is set, then the thrust moment arm residual and the full-throttle choking penalty
+        (max(0, Tt3/Tt* - margin)/0.01) [-].
+    trims : list of TrimResult
+        The trims, in the order of :data:`TARGETS`.
+
+    Raises
+    ------
+    TrimError
+        If a target condition does not trim.
+    """
     model = TruthModel(params)
     res, trims = [], []
     for tgt in TARGETS:
@@ -103,7 +126,20 @@ def target_residuals(params: VehicleParameters, guesses: dict | None = None) -> 
 
 
 def full_throttle_choking_ratio(model: TruthModel, tr: TrimResult) -> float:
-    """Tt3/Tt* of the combustor at the trim state with phi at its upper limit (> 1: choked)."""
+    """Tt3/Tt* of the combustor at the trim state with phi at its upper limit (> 1: choked).
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model.
+    tr : TrimResult
+        The trim whose state and elevator are used.
+
+    Returns
+    -------
+    float
+        Tt3/Tt* [-] at the upper fuel-air limit (the error's value when it chokes).
+    """
     from ..errors import ThermalChokingError
     phi_max = model.params.fuel_air_ratio_range[1]
     try:
@@ -113,7 +149,22 @@ def full_throttle_choking_ratio(model: TruthModel, tr: TrimResult) -> float:
 
 
 def effective_thrust_arm_m(model: TruthModel, tr: TrimResult, dphi: float = 0.01) -> float:
-    """(dM_y/dphi)/(dT/dphi) at a trim [m], central difference in phi; > 0 is nose up."""
+    """(dM_y/dphi)/(dT/dphi) at a trim [m], central difference in phi; > 0 is nose up.
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model.
+    tr : TrimResult
+        The trim (state and inputs) to differentiate at.
+    dphi : float, optional
+        Half-width of the central difference in the fuel-air ratio [-].
+
+    Returns
+    -------
+    float
+        Effective thrust moment arm [m].
+    """
     de, phi = tr.input
     hi = model.loads(tr.state, (de, phi + dphi))
     lo = model.loads(tr.state, (de, phi - dphi))
@@ -175,7 +226,24 @@ def calibrate(base: VehicleParameters | None = None, start: dict | None = None,
 
 
 def report(params: VehicleParameters, trims: list[TrimResult], **extra) -> dict:
-    """The calibration record written to ``calibration.json``."""
+    """The calibration record written to ``calibration.json``.
+
+    Parameters
+    ----------
+    params : VehicleParameters
+        The calibrated parameter record.
+    trims : list of TrimResult
+        The trims of the targets, in the order of :data:`TARGETS` (the first one is the Table
+        4.2 condition, used for the thrust arm and the choking ratio).
+    **extra
+        Further entries copied into the record.
+
+    Returns
+    -------
+    dict
+        ``parameters``, ``ranges``, ``targets`` (model against target, angles in deg, altitude
+        in ft) and ``table_4_1_weight``, plus ``extra``.
+    """
     targets = []
     for tgt, tr in zip(TARGETS, trims):
         row = {"name": tgt.name, "mach": tgt.mach, "altitude_ft": tgt.altitude_m / FT}

@@ -141,7 +141,30 @@ def choking_phi_max(t, off: int, mach: float, alpha_rad: float, altitude_m: floa
     """:meth:`ChokingLimit.phi_max` on the flat constants ``t[off:]`` (:attr:`ChokingLimit.flat`),
     the arguments in the fit domain (not checked here); ``with_eta`` False: the worst case over
     the bending box.  Plain scalar code, compiled into the limit-aware controller's kernel
-    (:mod:`hsv_components.jit`)."""
+    (:mod:`hsv_components.jit`).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Flat constants that hold the limit's fit from ``off`` on.
+    off : int
+        Offset of the limit in ``t``.
+    mach : float
+        Mach number [-].
+    alpha_rad : float
+        Angle of attack [rad].
+    altitude_m : float
+        Geometric altitude [m].
+    e1, e2, e3 : float
+        Modal coordinates eta_1..eta_3 [m] (used only when ``with_eta``).
+    with_eta : bool
+        True: the fit with the modal coordinates; False: the worst case over the bending box.
+
+    Returns
+    -------
+    float
+        The largest fuel-air ratio [-] before thermal choking; inf when no ratio chokes.
+    """
     x = (mach - t[off + _CL_XC]) * t[off + _CL_XS]
     y = (alpha_rad - t[off + _CL_YC]) * t[off + _CL_YS]
     # the hot path, written out (P of total degree 4 in Horner form)
@@ -444,6 +467,20 @@ def sample_choking_ratio(model, mach, alpha_rad, altitude_m, eta_m) -> tuple[np.
 
     Evaluated at phi = 0.1 and 1.1 (elevator 0: it does not enter the engine); a choked point
     gives its ratio through the :class:`ThermalChokingError` it raises.
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model.
+    mach, alpha_rad, altitude_m : array_like
+        Mach [-], angle of attack [rad] and geometric altitude [m] of the points, shape (n,).
+    eta_m : array_like
+        Modal coordinates [m], shape (n, 3).
+
+    Returns
+    -------
+    a, c : numpy.ndarray
+        Intercept and slope [-], shape (n,), with g(phi) = phi/(1 + f_st phi).
     """
     from ..state import N_STATES, StateIndex as S
 

@@ -90,7 +90,21 @@ class Linearization:
 
 
 def output_matrix(model: TruthModel, trim_result: TrimResult) -> np.ndarray:
-    """C of y = (M, gamma) at the trim, shape (2, 11)."""
+    """C of y = (M, gamma) at the trim, shape (2, 11).
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model (its atmosphere gives a(h) and, by a central difference over 1 m,
+        da/dh).
+    trim_result : TrimResult
+        The trim.
+
+    Returns
+    -------
+    numpy.ndarray
+        C, shape (2, 11): row 0 dM/dx (V [1/(m/s)], h [1/m]), row 1 dgamma/dx (theta, alpha).
+    """
     x = trim_result.state
     h = float(x[_S.ALTITUDE])
     dh = 1.0
@@ -116,6 +130,18 @@ def domain_bounds(model: TruthModel):
     The box: alpha and altitude (thesis Table 2.2) if the model checks its envelope, delta_e
     and phi (Table 2.1) if it checks its inputs; ``inside(x, u)`` adds the Mach limits of
     Table 2.2, M = V / a(h), which couple V and h.  A model that checks neither is unbounded.
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model (its parameters and ``check_envelope``/``check_inputs``).
+
+    Returns
+    -------
+    lower, upper : numpy.ndarray
+        Bounds of z = [x, u], shape (13,), in SI (-inf/inf where unbounded).
+    inside : callable or None
+        ``inside(x, u) -> bool``, the Mach check; None when the envelope is not checked.
     """
     p = model.params
     n = len(STATE_NAMES)
@@ -140,7 +166,22 @@ def domain_bounds(model: TruthModel):
 
 def linearize(model: TruthModel, trim_result: TrimResult) -> Linearization:
     """Linearize ``model`` at ``trim_result`` (see the module docstring; one-sided differences
-    where a central step would leave the model's domain, :func:`domain_bounds`)."""
+    where a central step would leave the model's domain, :func:`domain_bounds`).
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model.
+    trim_result : TrimResult
+        The trim to linearize at.
+
+    Returns
+    -------
+    Linearization
+        A (11, 11), B (11, 2), C (2, 11) and the poles and transmission zeros of the flexible
+        (rigid states only for a rigid model) and of the rigid-body model, and the directions
+        of the one-sided differences.
+    """
     f = lambda t, x, u, p: model.derivatives(t, x, u)  # noqa: E731
     lo, hi, inside = domain_bounds(model)
     z0 = np.concatenate((trim_result.state, trim_result.input))

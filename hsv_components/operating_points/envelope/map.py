@@ -190,7 +190,18 @@ def _rounded(obj: Any) -> Any:
 
 
 def parameters_digest(params: VehicleParameters) -> str:
-    """SHA-256 of the parameter record's JSON (sorted keys): which model a table belongs to."""
+    """SHA-256 of the parameter record's JSON (sorted keys): which model a table belongs to.
+
+    Parameters
+    ----------
+    params : VehicleParameters
+        The parameter record.
+
+    Returns
+    -------
+    str
+        The hexadecimal digest.
+    """
     return hashlib.sha256(json.dumps(params.to_dict(), sort_keys=True).encode()).hexdigest()
 
 
@@ -321,14 +332,54 @@ def highest_trimmable_altitude_m(mach: float, gamma_rad: float = 0.0,
     """The highest altitude of thesis Table 2.2 where the truth model trims at ``mach`` and
     ``gamma_rad`` [m], computed (a scan at 2,500 ft and a refinement to
     :data:`ALTITUDE_TOLERANCE_M`; about 0.1 s); None if no altitude trims.  For a cheap
-    lookup in level flight use ``ceiling_table(0.0).altitude_m(mach)``."""
+    lookup in level flight use ``ceiling_table(0.0).altitude_m(mach)``.
+
+    Parameters
+    ----------
+    mach : float
+        Mach number [-], within thesis Table 2.2.
+    gamma_rad : float, optional
+        Flight-path angle [rad].
+    params : VehicleParameters, optional
+        The vehicle (default: the calibrated record).
+
+    Returns
+    -------
+    float or None
+        Geometric altitude [m], or None.
+
+    Raises
+    ------
+    EnvelopeError
+        If ``mach`` is outside thesis Table 2.2.
+    """
     return mach_limits(mach, params, gamma_rad=gamma_rad, phi_margins=(0.0,)).max_trim_altitude_m
 
 
 def ceiling_altitude_m(mach: float, phi_margin: float = 0.1, params: VehicleParameters | None = None) -> float | None:
     """The ceiling at ``mach`` with a thrust reserve ``phi_margin`` in phi [m], computed (see the
     module docstring; about 0.1 s); None if the vehicle does not trim with that reserve at that
-    Mach.  For a cheap lookup use :func:`ceiling_table`."""
+    Mach.  For a cheap lookup use :func:`ceiling_table`.
+
+    Parameters
+    ----------
+    mach : float
+        Mach number [-], within thesis Table 2.2.
+    phi_margin : float, optional
+        Thrust reserve in the fuel-air ratio [-].
+    params : VehicleParameters, optional
+        The vehicle (default: the calibrated record).
+
+    Returns
+    -------
+    float or None
+        Geometric altitude [m], or None.
+
+    Raises
+    ------
+    EnvelopeError
+        If ``mach`` is outside thesis Table 2.2.
+    """
     lim = mach_limits(mach, params, phi_margins=(phi_margin,))
     return lim.ceilings[0].altitude_m if lim.ceilings else None
 
@@ -340,6 +391,22 @@ def explain_untrimmable(mach: float, altitude_m: float, gamma_rad: float = 0.0,
     The line names the binding limit (:func:`binding_limit`) and the highest trimmable
     altitude at that Mach and flight-path angle, in ft and m; for a condition outside the
     flight envelope (thesis Table 2.2) it is the envelope error.
+
+    Parameters
+    ----------
+    mach : float
+        Mach number [-].
+    altitude_m : float
+        Geometric altitude [m].
+    gamma_rad : float, optional
+        Flight-path angle [rad].
+    params : VehicleParameters, optional
+        The vehicle (default: the calibrated record).
+
+    Returns
+    -------
+    str or None
+        The explanation, or None when the condition trims.
     """
     p = params if params is not None else default_parameters()
     model = TruthModel(p)
@@ -427,7 +494,23 @@ def ceiling_lookup(t, off: int, mach: float) -> float:
     """The altitude of the flat ceiling table ``t[off:]`` (:attr:`CeilingTable.flat`) at ``mach``
     [m], linear between the tabulated Machs; NaN outside them (the caller,
     :meth:`CeilingTable.altitude_m`, raises there first).  Plain scalar code, compiled into the
-    limit-aware controller's kernel (:mod:`hsv_components.jit`)."""
+    limit-aware controller's kernel (:mod:`hsv_components.jit`).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Flat table: at ``off`` the count n, then n Machs, n altitudes [m] and n slopes [m per
+        unit Mach] (the segment starting at each Mach).
+    off : int
+        Offset of the table in ``t``.
+    mach : float
+        Mach number [-].
+
+    Returns
+    -------
+    float
+        Ceiling altitude [m], or NaN outside the tabulated Machs.
+    """
     n = int(t[off])
     m0 = off + 1
     if not (t[m0] <= mach <= t[m0 + n - 1]):
@@ -466,13 +549,42 @@ def ceiling_table(phi_margin: float = 0.1) -> CeilingTable:
     The table stores the margins :data:`PHI_MARGINS` (0 to 0.2); another margin in that range
     is interpolated linearly between the two stored ones around it (per Mach), one outside it
     is a ValueError.  ``phi_margin = 0`` is the highest trimmable altitude.
+
+    Parameters
+    ----------
+    phi_margin : float, optional
+        Thrust reserve in the fuel-air ratio [-], within the stored margins.
+
+    Returns
+    -------
+    CeilingTable
+        Ceiling altitude [m] against Mach.
+
+    Raises
+    ------
+    ValueError
+        If ``phi_margin`` is outside the stored margins, or the vehicle does not trim with
+        that reserve at a tabulated Mach.
     """
     return load_envelope().ceiling_table(phi_margin)
 
 
 def write_envelope(path: str | Path | None = None, emap: EnvelopeMap | None = None) -> Path:
     """Compute the default map (or write ``emap``) as strict JSON to ``path`` (default: the
-    shipped table, :func:`envelope_path`); returns the path."""
+    shipped table, :func:`envelope_path`); returns the path.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        Output file (default: :func:`envelope_path`); its directory is created.
+    emap : EnvelopeMap, optional
+        The map to write (default: computed by :func:`trim_envelope`).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
     emap = emap if emap is not None else trim_envelope()
     out = Path(path) if path is not None else envelope_path()
     out.parent.mkdir(parents=True, exist_ok=True)

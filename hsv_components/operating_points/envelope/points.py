@@ -37,6 +37,12 @@ def binding_limit(exc: Exception) -> str:
     the least-squares solution ended on a bound of; ``exc.model_error``: the last model error
     met on the way), not its message.
 
+    Parameters
+    ----------
+    exc : Exception
+        A :class:`TrimError` (its ``bounds`` and ``model_error``) or an
+        :class:`~hsv_components.errors.OutOfDomainError`.
+
     Returns
     -------
     str
@@ -76,7 +82,18 @@ def _domain_label(err: OutOfDomainError) -> str:
 
 #: what each label means, for the one-line messages
 def describe_limit(label: str) -> str:
-    """A sentence that explains a limit label (as :func:`binding_limit` gives) to a user."""
+    """A sentence that explains a limit label (as :func:`binding_limit` gives) to a user.
+
+    Parameters
+    ----------
+    label : str
+        A label of :func:`binding_limit`.
+
+    Returns
+    -------
+    str
+        The sentence (``"no trim: <label>"`` for a label it does not know).
+    """
     if label.startswith("fuel_air_ratio >"):
         return (f"the trim needs {label} (more throttle than the input limit, thesis Table 2.1: the"
                 " thrust cannot balance the drag)")
@@ -267,7 +284,26 @@ def _choking_ratio(model: TruthModel, x, elevator_rad: float, phi: float) -> flo
 
 def evaluate_point(model: TruthModel, mach: float, altitude_m: float, gamma_rad: float = 0.0,
                    guess: TrimResult | None = None) -> EnvelopePoint:
-    """Trim at (M, h, gamma) and the choking margins (see :class:`EnvelopePoint`)."""
+    """Trim at (M, h, gamma) and the choking margins (see :class:`EnvelopePoint`).
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model.
+    mach : float
+        Mach number [-].
+    altitude_m : float
+        Geometric altitude [m].
+    gamma_rad : float, optional
+        Flight-path angle [rad].
+    guess : TrimResult, optional
+        Starting point of the trim.
+
+    Returns
+    -------
+    EnvelopePoint
+        The trim and its choking margins, or only the binding limit when it does not trim.
+    """
     try:
         tr = trim(model, mach=mach, altitude_m=altitude_m, gamma_rad=gamma_rad, guess=guess)
     except (TrimError, OutOfDomainError) as exc:
@@ -372,6 +408,23 @@ def limits_of_column(col: GridColumn, grid_m: list[float], phi_margins: Iterable
     not trim (else it is the lowest grid altitude); each ceiling between the highest known
     altitude inside it and the nearest known one above (the envelope's top altitude is tried
     when the grid stops below it).
+
+    Parameters
+    ----------
+    col : GridColumn
+        The Mach column (its cached points are reused and extended).
+    grid_m : list of float
+        The grid altitudes [m], ascending.
+    phi_margins : iterable of float
+        Thrust reserves of the ceilings [-].
+    tol_m : float
+        Width of the final altitude bracket [m].
+
+    Returns
+    -------
+    MachLimits
+        Floor and highest trim [m] with their binding limits, and the ceilings at
+        ``phi_margins`` (those the vehicle reaches).
     """
     p = col.model.params
     h_top = p.altitude_range_m[1]

@@ -147,13 +147,46 @@ _ERRORS = {
 
 
 def domain_error(code: int, value: float, lower: float, upper: float) -> None:
-    """Raise the error ``code`` of the truth model (the kernel's error hook)."""
+    """Raise the error ``code`` of the truth model (the kernel's error hook).
+
+    Parameters
+    ----------
+    code : int
+        Error code ``ERR_*`` (a key of the module's error table: Mach, altitude, alpha,
+        elevator, fuel-air ratio, velocity, bow shock, cowl lip).
+    value : float
+        The offending value (in the units of the quantity the code names).
+    lower, upper : float
+        The allowed range of that quantity.
+
+    Raises
+    ------
+    EnvelopeError, InputLimitError, OutOfDomainError
+        Always: the class that belongs to ``code``.
+    """
     quantity, exc, context = _ERRORS[code]
     raise exc(quantity, value, lower, upper, context=context)
 
 
 def interp_table(x: float, x0: float, dx: float, ys) -> float:
-    """Linear interpolation in an equispaced table ys(x0 + j dx) (clamped at the ends)."""
+    """Linear interpolation in an equispaced table ys(x0 + j dx) (clamped at the ends).
+
+    Parameters
+    ----------
+    x : float
+        Abscissa (outside the table the end segments are extrapolated linearly).
+    x0 : float
+        Abscissa of the first entry.
+    dx : float
+        Table spacing, positive.
+    ys : sequence of float
+        Table values ys[j] at x0 + j dx, at least two.
+
+    Returns
+    -------
+    float
+        The interpolated value.
+    """
     n = len(ys)
     j = int((x - x0) / dx)
     if j < 0:

@@ -76,6 +76,32 @@ def freestream_stage(c, v: float, alpha: float, h: float, de: float, phi: float)
     US1976 or the Parker et al. exponential density (:mod:`hsv_components.physics.atmosphere`);
     M = V/a, qbar = rho V^2 / 2.  Raises (compiled: the error hook) outside the envelope or the
     input limits when the model checks them, or for V <= 0.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    v : float
+        Airspeed V [m/s].
+    alpha : float
+        Angle of attack [rad] (envelope check).
+    h : float
+        Geometric altitude [m].
+    de : float
+        Elevator deflection [rad] (input check only).
+    phi : float
+        Fuel-air (equivalence) ratio [-] (input check only).
+
+    Returns
+    -------
+    Freestream
+        T [K], p [Pa], rho [kg/m^3], a [m/s], Mach, qbar [Pa], sin and cos alpha.
+
+    Raises
+    ------
+    EnvelopeError, InputLimitError, OutOfDomainError
+        Mach, altitude or alpha outside the envelope, elevator or fuel-air ratio outside
+        the input limits (each when checked), V <= 0, or an altitude outside the atmosphere.
     """
     if c[K_ATMOSPHERE_CODE] == 0.0:
         t_inf, p_inf, rho, a_inf = us1976_state(h)
@@ -104,7 +130,23 @@ def freestream_stage(c, v: float, alpha: float, h: float, de: float, phi: float)
 def bent_geometry_stage(c, de: float, e1: float, e2: float, e3: float) -> BentGeometry:
     """Bending deflections w = sum phi_i eta_i at the stations that shape the flow and the
     panel inclinations (positive: rising aft) they tilt (thesis Eq. 2.6; Bolender & Doman
-    2005, the flexible fuselage); the elevator's incidence loses the local bending slope."""
+    2005, the flexible fuselage); the elevator's incidence loses the local bending slope.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    de : float
+        Elevator deflection delta_e [rad].
+    e1, e2, e3 : float
+        Modal coordinates eta_1..eta_3 [m]; ignored for the rigid model.
+
+    Returns
+    -------
+    BentGeometry
+        Deflections at nose, corner, exit and tail [m], the five panel inclinations [rad]
+        and the effective elevator deflection [rad].
+    """
     if c[K_FLEXIBLE] != 0.0:
         w_nose = c[K_SHAPE_NOSE] * e1 + c[K_SHAPE_NOSE + 1] * e2 + c[K_SHAPE_NOSE + 2] * e3
         w_corner = c[K_SHAPE_CORNER] * e1 + c[K_SHAPE_CORNER + 1] * e2 + c[K_SHAPE_CORNER + 2] * e3
@@ -128,7 +170,34 @@ def forebody_stage(c, fs: Freestream, geo: BentGeometry, v: float, alpha: float)
     """Lower forebody: the weak oblique bow shock at alpha - psi_lf (thesis Section 2.1), the
     translating cowl whose lip sits on the shock (no spillage), the captured stream tube
     m_dot = rho V (x_lip sin alpha + (z_nose - z_lip) cos alpha), and the lower forebody's
-    pressure force (p_b - p_inf) L_lf (-sin psi, cos psi) at the panel mid-point."""
+    pressure force (p_b - p_inf) L_lf (-sin psi, cos psi) at the panel mid-point.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    fs : Freestream
+        The free stream of :func:`freestream_stage`.
+    geo : BentGeometry
+        The bent geometry of :func:`bent_geometry_stage`.
+    v : float
+        Airspeed [m/s].
+    alpha : float
+        Angle of attack [rad].
+
+    Returns
+    -------
+    Forebody
+        Bow shock angle [rad], post-shock state, cowl lip position [m], capture height [m],
+        captured mass flow [kg/(s m)] and the panel's force [N/m] and moment [N m/m].
+
+    Raises
+    ------
+    OutOfDomainError
+        When alpha - psi_lf <= 0 (no bow shock) or the cowl lip leaves its range.
+    DetachedShockError
+        When the bow shock detaches.
+    """
     bow_turn = alpha - geo.psi_lower_forebody_rad
     if not (bow_turn > 0.0):
         domain_error(ERR_BOW, bow_turn, 0.0, 0.5 * math.pi)
@@ -162,7 +231,32 @@ def inlet_scramjet_stage(c, fs: Freestream, geo: BentGeometry, fb: Forebody, phi
     """Inlet and scramjet (:func:`~hsv_components.physics.propulsion.scramjet`, thesis Section 2.1,
     Fig. 2.2): the inlet turning shock onto the engine axis, diffuser, Rayleigh combustor,
     internal nozzle; and the momentum entering at the inlet plane, m_dot u_b + (p_b - p_inf)
-    A_b, along the lower forebody, x thrust_multiplier, with its moment."""
+    A_b, along the lower forebody, x thrust_multiplier, with its moment.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    fs : Freestream
+        The free stream of :func:`freestream_stage`.
+    geo : BentGeometry
+        The bent geometry of :func:`bent_geometry_stage`.
+    fb : Forebody
+        The lower forebody of :func:`forebody_stage`.
+    phi : float
+        Fuel-air (equivalence) ratio [-].
+
+    Returns
+    -------
+    Engine
+        Exit Mach, pressure [Pa], velocity [m/s] and area [m^2/m], inlet area [m^2/m], choking
+        ratio, combustor Mach, and the inlet-plane force [N/m] and moment [N m/m].
+
+    Raises
+    ------
+    ThermalChokingError
+        When the heat release would choke the combustor (from the scramjet model).
+    """
     inlet_turn = (geo.psi_nacelle_rad - geo.psi_lower_forebody_rad
                   if c[K_INLET_SHOCK] != 0.0 else 0.0)
     me, pe, ue, area_e, area_b, choke, m3 = scramjet(
@@ -181,7 +275,28 @@ def nozzle_plume_stage(c, fs: Freestream, geo: BentGeometry, fb: Forebody, en: E
     """Nozzle exit and plume: the momentum leaving the exit, m_dot (1 + f_st phi) u_e +
     (p_e - p_inf) A_e along the engine axis, and the exhaust's pressure on the lower aftbody by
     the plume law (:func:`~hsv_components.physics.aerodynamics.plume_pressure_integrals`), both
-    x thrust_multiplier, with their moments."""
+    x thrust_multiplier, with their moments.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    fs : Freestream
+        The free stream of :func:`freestream_stage`.
+    geo : BentGeometry
+        The bent geometry of :func:`bent_geometry_stage`.
+    fb : Forebody
+        The lower forebody of :func:`forebody_stage`.
+    en : Engine
+        The engine of :func:`inlet_scramjet_stage`.
+    phi : float
+        Fuel-air (equivalence) ratio [-] (the fuel's mass flow).
+
+    Returns
+    -------
+    NozzlePlume
+        Exit and plume forces [N/m] with their components and moments [N m/m].
+    """
     kt = c[K_THRUST_MULTIPLIER]
     p_inf = fs.pressure_Pa
     f_out = kt * (fb.mass_flow_kg_s_m * (1.0 + c[K_STOICH_FUEL_AIR_RATIO] * phi) * en.exit_velocity_m_s
@@ -204,7 +319,25 @@ def upper_surfaces_stage(c, fs: Freestream, geo: BentGeometry, alpha: float) -> 
     """Upper forebody and aftbody by shock-expansion theory
     (:func:`~hsv_components.physics.aerodynamics.turn_flow`): the turn psi_uf - alpha from the free
     stream, then psi_ua - psi_uf between the two panels; forces (p - p_inf) L (sin psi,
-    -cos psi) at the panel mid-points."""
+    -cos psi) at the panel mid-points.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    fs : Freestream
+        The free stream of :func:`freestream_stage`.
+    geo : BentGeometry
+        The bent geometry of :func:`bent_geometry_stage`.
+    alpha : float
+        Angle of attack [rad].
+
+    Returns
+    -------
+    UpperSurfaces
+        Mach, pressure [Pa] and temperature ratio on both panels, their forces [N/m] and
+        moments [N m/m].
+    """
     p_inf = fs.pressure_Pa
     psi_uf, psi_ua = geo.psi_upper_forebody_rad, geo.psi_upper_aftbody_rad
     m_uf, pr_uf, tr_uf = turn_flow(fs.mach, psi_uf - alpha)
@@ -226,7 +359,29 @@ def upper_surfaces_stage(c, fs: Freestream, geo: BentGeometry, alpha: float) -> 
 def nacelle_stage(c, fs: Freestream, geo: BentGeometry, fb: Forebody, npl: NozzlePlume,
                   alpha: float) -> Nacelle:
     """Nacelle underside (cowl), from the lip to the engine exit: a lower surface of
-    inclination psi_n, shock or expansion at alpha - psi_n, its force at the mid-point."""
+    inclination psi_n, shock or expansion at alpha - psi_n, its force at the mid-point.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    fs : Freestream
+        The free stream of :func:`freestream_stage`.
+    geo : BentGeometry
+        The bent geometry of :func:`bent_geometry_stage`.
+    fb : Forebody
+        The lower forebody of :func:`forebody_stage`.
+    npl : NozzlePlume
+        The nozzle and plume of :func:`nozzle_plume_stage`.
+    alpha : float
+        Angle of attack [rad].
+
+    Returns
+    -------
+    Nacelle
+        Mach, pressure and temperature ratios, length [m], force [N/m], arm [m] and moment
+        [N m/m] of the nacelle underside.
+    """
     m_n, pr_n, tr_n = turn_flow(fs.mach, alpha - geo.psi_nacelle_rad)
     x_exit = c[K_EXIT_X_M]
     len_n = x_exit - fb.cowl_lip_x_m
@@ -240,7 +395,25 @@ def nacelle_stage(c, fs: Freestream, geo: BentGeometry, fb: Forebody, npl: Nozzl
 def control_surface_stage(c, fs: Freestream, geo: BentGeometry, alpha: float) -> Elevator:
     """Elevator: a flat plate at incidence alpha + delta_e (minus the local bending slope),
     chord angle -delta_e; a shock on one face, an expansion on the other (thesis Section 2.1,
-    Bolender & Doman's control surface); the normal force at the hinge point."""
+    Bolender & Doman's control surface); the normal force at the hinge point.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    fs : Freestream
+        The free stream of :func:`freestream_stage`.
+    geo : BentGeometry
+        The bent geometry of :func:`bent_geometry_stage`.
+    alpha : float
+        Angle of attack [rad].
+
+    Returns
+    -------
+    Elevator
+        Both faces' Mach, pressure and temperature ratios, the normal force [N/m], its
+        components and the moment [N m/m].
+    """
     de_eff = geo.elevator_effective_rad
     inc = alpha + de_eff
     m_lo, pr_lo, tr_lo = turn_flow(fs.mach, inc)
@@ -258,7 +431,32 @@ def skin_friction_stage(c, fs: Freestream, fb: Forebody, up: UpperSurfaces, nac:
     (:func:`~hsv_components.physics.aerodynamics.skin_friction_stress`; the viscous extension of
     Bolender--Doman by Oppenheimer et al.), added to the running sums ``sums`` panel by panel
     in the order lower forebody, upper forebody, upper aftbody, nacelle, elevator.  Returns
-    ``sums`` unchanged when the friction factor is 0."""
+    ``sums`` unchanged when the friction factor is 0.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    fs : Freestream
+        The free stream of :func:`freestream_stage`.
+    fb : Forebody
+        The lower forebody of :func:`forebody_stage`.
+    up : UpperSurfaces
+        The upper surfaces of :func:`upper_surfaces_stage`.
+    nac : Nacelle
+        The nacelle of :func:`nacelle_stage`.
+    el : Elevator
+        The elevator of :func:`control_surface_stage`.
+    npl : NozzlePlume
+        The nozzle and plume of :func:`nozzle_plume_stage`.
+    sums : ForceSums
+        The running force [N/m] and moment [N m/m] sums the friction is added to.
+
+    Returns
+    -------
+    ForceSums
+        ``sums`` plus the friction forces and moments.
+    """
     k_cf = c[K_SKIN_FRICTION_FACTOR]
     fx_a, fz_a, m_y = sums.fx_N_m, sums.fz_N_m, sums.moment_N_m_m
     if k_cf > 0.0:
@@ -311,7 +509,27 @@ def bookkeeping_stage(c, fs: Freestream, aero: ForceSums, fx_prop: float, fz_pro
     body axis: the body-normal part of the propulsive force goes into L and D), and the
     dispersion of the aerodynamic parts, + (k - 1) x (aerodynamic lift, drag, moment), exactly
     0 at the nominal k = 1.  ``aero`` is the aerodynamic force sum; its moment includes the
-    propulsive one, ``m_prop``."""
+    propulsive one, ``m_prop``.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    fs : Freestream
+        The free stream of :func:`freestream_stage`.
+    aero : ForceSums
+        The aerodynamic force sums [N/m] and the total moment [N m/m].
+    fx_prop, fz_prop : float
+        Body-axis propulsive force components [N/m].
+    m_prop : float
+        Propulsive pitch moment [N m/m].
+
+    Returns
+    -------
+    Bookkeeping
+        Thrust, lift, drag [N/m], pitch moment [N m/m] and the body-axis forward and upward
+        forces [N/m].
+    """
     sa, ca = fs.sin_alpha, fs.cos_alpha
     fx_a, fz_a, m_y = aero.fx_N_m, aero.fz_N_m, aero.moment_N_m_m
     thrust = -fx_prop
@@ -339,6 +557,33 @@ def modal_forces_stage(c, cum, fs: Freestream, fb: Forebody, en: Engine, npl: No
 
     The plume pressures at the nodes and the interpolation weight at x_lip are the same for
     the three modes and are formed once (the same operations as per mode, so the same bits).
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    cum : numpy.ndarray
+        The three cumulative mode-shape integrals on the grid CUM_X0_M + j CUM_DX_M, flat and
+        mode-major (one after the other).
+    fs : Freestream
+        The free stream of :func:`freestream_stage`.
+    fb : Forebody
+        The lower forebody of :func:`forebody_stage`.
+    en : Engine
+        The engine of :func:`inlet_scramjet_stage`.
+    npl : NozzlePlume
+        The nozzle and plume of :func:`nozzle_plume_stage`.
+    up : UpperSurfaces
+        The upper surfaces of :func:`upper_surfaces_stage`.
+    nac : Nacelle
+        The nacelle of :func:`nacelle_stage`.
+    el : Elevator
+        The elevator of :func:`control_surface_stage`.
+
+    Returns
+    -------
+    ModalForces
+        N_i / m_i of the three modes [m/s^2]; zeros for the rigid model.
     """
     if c[K_FLEXIBLE] == 0.0:
         return ModalForces(0.0, 0.0, 0.0)
@@ -401,7 +646,40 @@ def modal_forces_stage(c, cum, fs: Freestream, fb: Forebody, en: Engine, npl: No
 def truth_model_stages(c, cum, v: float, alpha: float, h: float, de: float, phi: float,
                        e1: float, e2: float, e3: float):
     """All the stages at one state: ``(KernelLoads, Freestream)`` (the derivative reuses the
-    free stream's sin/cos alpha).  See :func:`truth_model_loads`."""
+    free stream's sin/cos alpha).  See :func:`truth_model_loads`.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    cum : numpy.ndarray
+        The three cumulative mode-shape integrals on the grid CUM_X0_M + j CUM_DX_M, flat and
+        mode-major (one after the other).
+    v : float
+        Airspeed V [m/s], positive.
+    alpha : float
+        Angle of attack [rad].
+    h : float
+        Geometric altitude [m].
+    de : float
+        Elevator deflection delta_e [rad].
+    phi : float
+        Fuel-air (equivalence) ratio [-].
+    e1, e2, e3 : float
+        Modal coordinates eta_1..eta_3 [m] (peak deflections of the bending modes).
+
+    Returns
+    -------
+    tuple
+        ``(KernelLoads, Freestream)``.
+
+    Raises
+    ------
+    EnvelopeError, InputLimitError, OutOfDomainError
+        Outside the envelope or the input limits when the model checks them, for V <= 0, or
+        when a relation leaves its domain (compiled: through the error hook
+        :func:`~hsv_components.physics.truth_model.layout.domain_error`).
+    """
     fs = freestream_stage(c, v, alpha, h, de, phi)
     geo = bent_geometry_stage(c, de, e1, e2, e3)
     fb = forebody_stage(c, fs, geo, v, alpha)
@@ -458,6 +736,39 @@ def truth_model_loads(c, cum, v: float, alpha: float, h: float, de: float, phi: 
     ``c`` is the constant vector (:data:`CONSTANTS`, indices ``K_*``), ``cum`` the three
     cumulative mode-shape integrals on the grid CUM_X0_M + j CUM_DX_M, one after the other.  Plain Python or compiled (:mod:`hsv_components.jit`);
     returns the named tuple :class:`KernelLoads` (fields :data:`LOAD_FIELDS`).
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    cum : numpy.ndarray
+        The three cumulative mode-shape integrals on the grid CUM_X0_M + j CUM_DX_M, flat and
+        mode-major (one after the other).
+    v : float
+        Airspeed V [m/s], positive.
+    alpha : float
+        Angle of attack [rad].
+    h : float
+        Geometric altitude [m].
+    de : float
+        Elevator deflection delta_e [rad].
+    phi : float
+        Fuel-air (equivalence) ratio [-].
+    e1, e2, e3 : float
+        Modal coordinates eta_1..eta_3 [m] (peak deflections of the bending modes).
+
+    Returns
+    -------
+    KernelLoads
+        Thrust, lift, drag [N/m], pitch moment [N m/m], modal forces [m/s^2] and the
+        diagnostics of :data:`LOAD_FIELDS`.
+
+    Raises
+    ------
+    EnvelopeError, InputLimitError, OutOfDomainError
+        Outside the envelope or the input limits when the model checks them, for V <= 0, or
+        when a relation leaves its domain (compiled: through the error hook
+        :func:`~hsv_components.physics.truth_model.layout.domain_error`).
     """
     return truth_model_stages(c, cum, v, alpha, h, de, phi, e1, e2, e3)[0]
 
@@ -466,12 +777,70 @@ def truth_model_load_values(c, cum, v: float, alpha: float, h: float, de: float,
                             e1: float, e2: float, e3: float) -> tuple:
     """:func:`truth_model_loads` as a plain tuple in the order of :data:`LOAD_FIELDS` (the
     Python boundary: numba returns a plain tuple to Python 0.5 us faster than a named one;
-    :meth:`TruthModelLoads.from_kernel` reads it by the positions of the names)."""
+    :meth:`TruthModelLoads.from_kernel` reads it by the positions of the names).
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    cum : numpy.ndarray
+        The three cumulative mode-shape integrals on the grid CUM_X0_M + j CUM_DX_M, flat and
+        mode-major (one after the other).
+    v : float
+        Airspeed V [m/s], positive.
+    alpha : float
+        Angle of attack [rad].
+    h : float
+        Geometric altitude [m].
+    de : float
+        Elevator deflection delta_e [rad].
+    phi : float
+        Fuel-air (equivalence) ratio [-].
+    e1, e2, e3 : float
+        Modal coordinates eta_1..eta_3 [m] (peak deflections of the bending modes).
+
+    Returns
+    -------
+    tuple of float
+        The first N_LOADS values of :func:`truth_model_loads`, in the order of
+        :data:`LOAD_FIELDS`.
+
+    Raises
+    ------
+    EnvelopeError, InputLimitError, OutOfDomainError
+        Outside the envelope or the input limits when the model checks them, for V <= 0, or
+        when a relation leaves its domain (compiled: through the error hook
+        :func:`~hsv_components.physics.truth_model.layout.domain_error`).
+    """
     return truth_model_loads(c, cum, v, alpha, h, de, phi, e1, e2, e3)[0:N_LOADS]
 
 
 def truth_model_derivatives(c, cum, x, u, out) -> None:
-    """Eq. 2.1--2.6 into ``out`` (length 11) at state ``x`` and input ``u`` (kernel form)."""
+    """Eq. 2.1--2.6 into ``out`` (length 11) at state ``x`` and input ``u`` (kernel form).
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The truth model's constant vector (:data:`CONSTANTS`, indices ``K_*``).
+    cum : numpy.ndarray
+        The three cumulative mode-shape integrals on the grid CUM_X0_M + j CUM_DX_M, flat and
+        mode-major (one after the other).
+    x : numpy.ndarray
+        State, shape (11,), in the order of :data:`~hsv_components.state.STATE_NAMES` (SI).
+    u : numpy.ndarray
+        Input, shape (2,): elevator [rad], fuel-air ratio [-].
+    out : numpy.ndarray
+        Output, shape (11,), overwritten with dx/dt (units of
+        :data:`~hsv_components.state.STATE_DERIVATIVE_UNITS`); the modal rows are 0 for the
+        rigid model.
+
+    Raises
+    ------
+    EnvelopeError, InputLimitError, OutOfDomainError
+        Outside the envelope or the input limits when the model checks them, for V <= 0, or
+        when a relation leaves its domain (compiled: through the error hook
+        :func:`~hsv_components.physics.truth_model.layout.domain_error`).
+    """
     v = x[0]
     alpha = x[1]
     q = x[2]
