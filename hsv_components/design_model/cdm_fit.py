@@ -47,7 +47,20 @@ DEFAULT_SEED = 20261213
 
 def cdm_vehicle(p: VehicleParameters) -> CdmVehicle:
     """The CDM vehicle record matching a truth-model parameter record (with its dispersed mass
-    and pitch inertia: ``mass_multiplier``, ``pitch_inertia_multiplier``)."""
+    and pitch inertia: ``mass_multiplier``, ``pitch_inertia_multiplier``).
+
+    Parameters
+    ----------
+    p : VehicleParameters
+        The truth-model parameter record.
+
+    Returns
+    -------
+    CdmVehicle
+        Mass [kg/m], pitch inertia [kg m^2/m], reference area [m^2/m] and chord [m], gravity
+        [m/s^2], earth radius [m] (None without curvature), atmosphere, modal frequencies
+        [rad/s] and damping ratios, flexibility.
+    """
     return CdmVehicle(mass_kg_m=p.dispersed_mass_kg_m, pitch_inertia_kg_m2_m=p.pitch_inertia_kg_m2_m,
                       reference_area_m2_m=REFERENCE_AREA_M2_M, mean_chord_m=MEAN_CHORD_M,
                       gravity_m_s2=p.gravity_m_s2,
@@ -86,6 +99,25 @@ def sample_truth_model(model: TruthModel, n: int = DEFAULT_SAMPLES, seed: int = 
     as well as over the whole box.  Points where the truth model leaves a flow regime
     (thermal choking at high phi and low Mach, a cowl lip outside its travel) are not part of
     the model's domain and are skipped; ``samples["skipped"]`` lists how many and why.
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model.
+    n : int, optional
+        Number of points drawn (before the skipped ones).
+    seed : int, optional
+        Seed of the random generator.
+    near_trim_fraction : float, optional
+        Share of the points drawn near trims, in [0, 1].
+
+    Returns
+    -------
+    dict
+        Arrays over the points kept: ``qbar_Pa``, ``alpha_rad``, ``elevator_rad``,
+        ``fuel_air_ratio``, ``eta_m`` (n, 3), ``lift_N_m``, ``drag_N_m``, ``thrust_N_m``,
+        ``pitch_moment_N_m_m``, ``modal_force_m_s2`` (n, 3), ``mach``, ``altitude_m``; and
+        ``skipped``, the count of skipped points per quantity.
     """
     p = model.params
     rng = np.random.default_rng(seed)
@@ -132,7 +164,25 @@ def sample_truth_model(model: TruthModel, n: int = DEFAULT_SAMPLES, seed: int = 
 
 def fit_truth_model_cdm(params: VehicleParameters | None = None, n: int = DEFAULT_SAMPLES,
                         seed: int = DEFAULT_SEED) -> tuple[CdmModel, dict]:
-    """Fit the CDM to the truth model; returns the model and a JSON-able record."""
+    """Fit the CDM to the truth model; returns the model and a JSON-able record.
+
+    Parameters
+    ----------
+    params : VehicleParameters, optional
+        The truth model's parameters (default: the calibrated record).
+    n : int, optional
+        Number of samples requested (:func:`sample_truth_model`).
+    seed : int, optional
+        Seed of the sample.
+
+    Returns
+    -------
+    model : CdmModel
+        The fitted CDM.
+    record : dict
+        ``coefficients``, ``fit_report``, ``samples`` (requested, used, seed, skipped, ...),
+        ``truth_model_parameters`` and ``wall_time_s`` [s].
+    """
     p = params or default_parameters()
     t0 = time.perf_counter()
     samples = sample_truth_model(TruthModel(p), n, seed)
@@ -177,6 +227,16 @@ def fitted_cdm_model(params: VehicleParameters | None = None) -> CdmModel:
     from the aerodynamic lift, so the whole fitted lift scales, and the fitted modal forces are
     kept), ``mass_multiplier`` and ``pitch_inertia_multiplier`` the vehicle (:func:`cdm_vehicle`).
 
+    Parameters
+    ----------
+    params : VehicleParameters, optional
+        The vehicle and its dispersion multipliers (default: the calibrated record).
+
+    Returns
+    -------
+    CdmModel
+        The stored fit, dispersed, with the vehicle of ``params``.
+
     Raises
     ------
     FileNotFoundError
@@ -206,7 +266,29 @@ TRIMS_PER_MACH = 11
 def validation_trims(model: TruthModel, machs=VALIDATION_MACHS, per_mach: int = TRIMS_PER_MACH,
                      scan: int = 41) -> list:
     """Truth-model trims spanning the envelope: at each Mach, ``per_mach`` altitudes spread evenly
-    over the band of the Table 2.2 altitudes where the vehicle is trimmable (found by a scan)."""
+    over the band of the Table 2.2 altitudes where the vehicle is trimmable (found by a scan).
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model.
+    machs : sequence of float, optional
+        The Mach numbers [-].
+    per_mach : int, optional
+        Trims per Mach.
+    scan : int, optional
+        Number of altitudes of the scan for the trimmable band.
+
+    Returns
+    -------
+    list of TrimResult
+        The trims, Mach by Mach.
+
+    Raises
+    ------
+    TrimError
+        If fewer than two scanned altitudes trim at a Mach.
+    """
     return _validation_trims(model, machs, per_mach, scan)[0]
 
 
@@ -261,7 +343,29 @@ def _sampled_range(bands: list, scan: int) -> dict:
 
 
 def validate(params: VehicleParameters | None = None, cdm: CdmModel | None = None) -> dict:
-    """Thesis Table 2.4: mean state derivatives of the TM and the CDM at the TM trims."""
+    """Thesis Table 2.4: mean state derivatives of the TM and the CDM at the TM trims.
+
+    Parameters
+    ----------
+    params : VehicleParameters, optional
+        The vehicle (default: the calibrated record).
+    cdm : CdmModel, optional
+        The CDM to validate (default: :func:`fitted_cdm_model` of ``params``).
+
+    Returns
+    -------
+    dict
+        ``n_trims``, ``machs``, the altitude bands, the ``trims`` (ft, deg), ``table_2_4``
+        (mean, mean absolute and maximum absolute derivatives of TM and CDM in ft/s^2, deg/s,
+        deg/s^2, ft/s) with its ``targets``, and ``wall_time_s`` [s].
+
+    Raises
+    ------
+    TrimError
+        If fewer than two scanned altitudes trim at a validation Mach.
+    FileNotFoundError, ValueError
+        From :func:`fitted_cdm_model` when no ``cdm`` is given.
+    """
     p = params or default_parameters()
     model = TruthModel(p)
     cdm = cdm or fitted_cdm_model(p)

@@ -30,7 +30,23 @@ _PHI = int(InputIndex.FUEL_AIR_RATIO)
 # Hot path
 # ----------------------------------------------------------------------------------------
 def groups_flexible(c: CdmCoefficients, a: float, e1: float, e2: float, e3: float):
-    """Table 2.3 groups (l0, l1, d0, d1, d2, m0, m1, t0, t1) with the eta terms."""
+    """Table 2.3 groups (l0, l1, d0, d1, d2, m0, m1, t0, t1) with the eta terms.
+
+    Parameters
+    ----------
+    c : CdmCoefficients
+        The CDM coefficients.
+    a : float
+        Angle of attack [rad].
+    e1, e2, e3 : float
+        Modal coordinates eta_1..eta_3 [m].
+
+    Returns
+    -------
+    tuple of float
+        ``(l0, l1, d0, d1, d2, m0, m1, t0, t1)`` [-]: C_L = l0 + l1 de, C_D = d0 + d1 de +
+        d2 de^2, C_M = m0 + m1 de, C_T = t0 + t1 phi.
+    """
     a2 = a * a
     a3 = a2 * a
     ce = c.cl_eta
@@ -47,7 +63,20 @@ def groups_flexible(c: CdmCoefficients, a: float, e1: float, e2: float, e3: floa
 
 
 def groups_rigid(c: CdmCoefficients, a: float):
-    """Table 2.3 groups (l0, l1, d0, d1, d2, m0, m1, t0, t1) of the rigid model (no eta terms)."""
+    """Table 2.3 groups (l0, l1, d0, d1, d2, m0, m1, t0, t1) of the rigid model (no eta terms).
+
+    Parameters
+    ----------
+    c : CdmCoefficients
+        The CDM coefficients.
+    a : float
+        Angle of attack [rad].
+
+    Returns
+    -------
+    tuple of float
+        ``(l0, l1, d0, d1, d2, m0, m1, t0, t1)`` [-], as :func:`groups_flexible` with eta = 0.
+    """
     a2 = a * a
     a3 = a2 * a
     return (c.cl_0 + c.cl_alpha * a, c.cl_de,
@@ -125,6 +154,24 @@ def modal_forces(coeffs: CdmCoefficients, qbar: float, alpha: float, delta_e: fl
 
     ``N_i = qbar (n_alpha2[i] a^2 + n_alpha[i] a + n_de[i] de + n_0[i] + sum_j n_eta[i][j] eta_j)``
     with ``qbar`` [Pa], angles [rad] and ``eta`` [m] (``None``: zero).
+
+    Parameters
+    ----------
+    coeffs : CdmCoefficients
+        The CDM coefficients.
+    qbar : float
+        Dynamic pressure [Pa].
+    alpha : float
+        Angle of attack [rad].
+    delta_e : float
+        Elevator deflection [rad].
+    eta : sequence of float, optional
+        Modal coordinates eta_1..eta_3 [m] (None: zero).
+
+    Returns
+    -------
+    tuple of float
+        ``(N_1, N_2, N_3)`` [m/s^2].
     """
     a2 = alpha * alpha
     na2, na, nd, n0, ne = coeffs.n_alpha2, coeffs.n_alpha, coeffs.n_de, coeffs.n_0, coeffs.n_eta
@@ -194,7 +241,20 @@ _N_C = 69
 
 def flat_constants(veh: "CdmVehicle", c: "CdmCoefficients") -> np.ndarray:
     """The flat constant vector of a vehicle and its coefficients (indices ``_C_*``), as the
-    compiled kernels read it."""
+    compiled kernels read it.
+
+    Parameters
+    ----------
+    veh : CdmVehicle
+        The vehicle record.
+    c : CdmCoefficients
+        The coefficients.
+
+    Returns
+    -------
+    numpy.ndarray
+        The constant vector, float, length ``_N_C``.
+    """
     from ...physics.atmosphere import ATMOSPHERE_CODES
     k = [0.0] * _N_C
     k[_C_S], k[_C_CBAR] = veh.reference_area_m2_m, veh.mean_chord_m
@@ -218,7 +278,19 @@ def flat_constants(veh: "CdmVehicle", c: "CdmCoefficients") -> np.ndarray:
 
 def cdm_derivatives_flat(k, x, u, out) -> None:
     """Eq. 2.1--2.6 with the CDM forces into ``out``: the arithmetic of :func:`cdm_derivatives`
-    on the flat constants ``k`` of a :class:`CdmModel` (plain Python or compiled)."""
+    on the flat constants ``k`` of a :class:`CdmModel` (plain Python or compiled).
+
+    Parameters
+    ----------
+    k : numpy.ndarray
+        Flat constants of :func:`flat_constants`.
+    x : numpy.ndarray
+        State, shape (11,) (SI); the modal entries are ignored for a rigid model.
+    u : numpy.ndarray
+        Input, shape (2,): elevator [rad], fuel-air ratio [-].
+    out : numpy.ndarray
+        Output, shape (11,), overwritten with dx/dt (the modal rows 0 for a rigid model).
+    """
     v = x[_V]
     a = x[_A]
     q = x[_Q]
@@ -281,7 +353,17 @@ def cdm_derivatives_flat(k, x, u, out) -> None:
 
 
 def cdm_derivatives_aux(k, aux, x, u, out) -> None:
-    """:func:`cdm_derivatives_flat` in the (k, aux, x, u, out) form of the integrators."""
+    """:func:`cdm_derivatives_flat` in the (k, aux, x, u, out) form of the integrators.
+
+    Parameters
+    ----------
+    k : numpy.ndarray
+        Flat constants of :func:`flat_constants`.
+    aux : object
+        Not used (the integrators' second constant argument).
+    x, u, out : numpy.ndarray
+        As in :func:`cdm_derivatives_flat`.
+    """
     cdm_derivatives_flat(k, x, u, out)
 
 
@@ -300,7 +382,31 @@ def compile_cdm_kernel() -> dict:
 
 def cdm_advance(model: "CdmModel", x, u, h_s: float, h_max_s: float | None = None) -> np.ndarray:
     """The CDM state after ``h_s`` seconds with ``u`` held (RK4 in equal steps <= ``h_max_s``,
-    default :data:`hsv_components.integrators.DEFAULT_H_MAX_S`), landing exactly on ``h_s``."""
+    default :data:`hsv_components.integrators.DEFAULT_H_MAX_S`), landing exactly on ``h_s``.
+
+    Parameters
+    ----------
+    model : CdmModel
+        The CDM.
+    x : array_like
+        State, shape (11,), in the order of :data:`~hsv_components.state.STATE_NAMES` (SI).
+    u : array_like
+        Input held over the interval, shape (2,): elevator [rad], fuel-air ratio [-].
+    h_s : float
+        Interval [s], finite and > 0.
+    h_max_s : float, optional
+        Largest RK4 step [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        The state after ``h_s``, shape (11,).
+
+    Raises
+    ------
+    ValueError
+        If ``h_s`` is not a finite number > 0.
+    """
     from ...integrators import DEFAULT_H_MAX_S, bind_rk4, substeps
     if not (h_s > 0.0 and math.isfinite(h_s)):
         raise ValueError(f"cdm_advance: h_s={h_s!r} must be a finite number > 0")
@@ -323,7 +429,42 @@ def cdm_advance_adaptive(model: "CdmModel", x, u, h_s: float, rtol: float = 1e-8
     """The CDM state after ``h_s`` with ``u`` held by the error-controlled embedded Runge--Kutta
     integrator (:mod:`hsv_components.integrators`, the truth model's too;
     ``pair`` a key of :data:`hsv_components.integrators.PAIRS`, default Dormand--Prince 5(4));
-    returns (state, next step, (accepted, rejected, evaluations))."""
+    returns (state, next step, (accepted, rejected, evaluations)).
+
+    Parameters
+    ----------
+    model : CdmModel
+        The CDM.
+    x : array_like
+        State, shape (11,), in the order of :data:`~hsv_components.state.STATE_NAMES` (SI).
+    u : array_like
+        Input held over the interval, shape (2,): elevator [rad], fuel-air ratio [-].
+    h_s : float
+        Interval [s], finite and > 0.
+    rtol : float, optional
+        Relative error tolerance, in (0, 1) (the absolute one is :func:`adaptive_atol`).
+    h_try_s : float, optional
+        First step to try [s] (0: chosen by the integrator).
+    h_max_s : float, optional
+        Largest step [s] (default :data:`ADAPTIVE_H_MAX_S`).
+    pair : str, optional
+        Embedded pair, a key of :data:`~hsv_components.integrators.PAIRS`.
+
+    Returns
+    -------
+    state : numpy.ndarray
+        The state after ``h_s``, shape (11,).
+    h_next : float
+        Step proposed for the next call [s].
+    stats : tuple of int
+        (accepted steps, rejected steps, derivative evaluations).
+
+    Raises
+    ------
+    ValueError
+        If ``h_s`` is not a finite number > 0, ``rtol`` is outside (0, 1), or ``pair`` is
+        unknown.
+    """
     from ...integrators import (ADAPTIVE_H_MAX_S, DEFAULT_PAIR, adaptive_atol, bind_pair,
                                embedded_pair)
     if not (h_s > 0.0 and math.isfinite(h_s)):

@@ -22,7 +22,25 @@ _SCHEMA = "hsv_components.cdm.CdmCoefficients/1"
 # Coefficients
 # ----------------------------------------------------------------------------------------
 def finite_value(name: str, value: Any) -> float:
-    """``value`` as a finite float; ValueError naming ``name`` otherwise."""
+    """``value`` as a finite float; ValueError naming ``name`` otherwise.
+
+    Parameters
+    ----------
+    name : str
+        Name of the quantity (in the message).
+    value : Any
+        The value to convert.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not a finite real number.
+    """
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -215,7 +233,25 @@ class CdmCoefficients:
 # Vehicle and model
 # ----------------------------------------------------------------------------------------
 def positive_value(name: str, value: Any) -> float:
-    """``value`` as a finite float > 0; ValueError naming ``name`` otherwise."""
+    """``value`` as a finite float > 0; ValueError naming ``name`` otherwise.
+
+    Parameters
+    ----------
+    name : str
+        Name of the quantity (in the message).
+    value : Any
+        The value to convert.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not a finite number > 0.
+    """
     v = finite_value(name, value)
     if v <= 0.0:
         raise ValueError(f"{name}={value!r} is not allowed: must be a finite number > 0")
