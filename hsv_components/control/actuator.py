@@ -61,7 +61,28 @@ class ChannelStep:
 
 
 def limited_command(ch: ActuatorChannel, command: float) -> tuple[float, bool]:
-    """The command limited to the travel, and whether it had to be (never NaN: a NaN raises)."""
+    """The command limited to the travel, and whether it had to be (never NaN: a NaN raises).
+
+    Parameters
+    ----------
+    ch : ActuatorChannel
+        The channel (travel [position_min, position_max], bandwidth [rad/s], rate limit
+        [unit/s]).
+    command : float
+        The command [unit of the channel].
+
+    Returns
+    -------
+    position : float
+        The command clipped to the travel.
+    limited : bool
+        True if it was outside the travel.
+
+    Raises
+    ------
+    ValueError
+        If the command is NaN.
+    """
     if command != command:
         raise ValueError(f"actuator {ch.name}: command is NaN")
     if command > ch.position_max:
@@ -72,7 +93,28 @@ def limited_command(ch: ActuatorChannel, command: float) -> tuple[float, bool]:
 
 
 def channel_derivative(ch: ActuatorChannel, position: float, command: float) -> float:
-    """x_dot = clip(w (clip(u) - x), -r, r)."""
+    """x_dot = clip(w (clip(u) - x), -r, r).
+
+    Parameters
+    ----------
+    ch : ActuatorChannel
+        The channel (travel [position_min, position_max], bandwidth [rad/s], rate limit
+        [unit/s]).
+    position : float
+        Current position x [unit].
+    command : float
+        Command u [unit] (clipped to the travel).
+
+    Returns
+    -------
+    float
+        x_dot [unit/s].
+
+    Raises
+    ------
+    ValueError
+        If the command is NaN.
+    """
     target, _ = limited_command(ch, command)
     rate = ch.bandwidth_rad_s * (target - position)
     r = ch.rate_limit
@@ -80,7 +122,31 @@ def channel_derivative(ch: ActuatorChannel, position: float, command: float) -> 
 
 
 def step_exact(ch: ActuatorChannel, position: float, command: float, step_s: float) -> ChannelStep:
-    """Advance one channel by ``step_s`` with the command held (closed form, any step size)."""
+    """Advance one channel by ``step_s`` with the command held (closed form, any step size).
+
+    Parameters
+    ----------
+    ch : ActuatorChannel
+        The channel (travel [position_min, position_max], bandwidth [rad/s], rate limit
+        [unit/s]).
+    position : float
+        Position at the start of the step [unit].
+    command : float
+        The held command [unit] (clipped to the travel).
+    step_s : float
+        Step [s], >= 0.
+
+    Returns
+    -------
+    ChannelStep
+        Position and rate at the end of the step, whether the command was saturated and
+        whether the rate limit acted.
+
+    Raises
+    ------
+    ValueError
+        If ``step_s`` is negative or NaN, or the command is NaN.
+    """
     if not (step_s >= 0.0):
         raise ValueError(f"actuator {ch.name}: step_s={step_s!r} must be >= 0")
     target, sat = limited_command(ch, command)

@@ -223,7 +223,28 @@ class CommandGovernor:
 # (k_p, k_v, gamma rate, gamma accel, Mach rate, Mach accel, k_h).
 # ----------------------------------------------------------------------------------------
 def governor_gamma_for_law(hold_gain_1_s, hold_limit_rad, gamma_s, h_r, altitude_m, velocity_m_s):
-    """``gamma_s`` plus the altitude track's correction, limited (step 4)."""
+    """``gamma_s`` plus the altitude track's correction, limited (step 4).
+
+    Parameters
+    ----------
+    hold_gain_1_s : float
+        Altitude-hold gain [1/s] (0: no correction).
+    hold_limit_rad : float
+        Largest correction [rad].
+    gamma_s : float
+        Shaped flight-path angle [rad].
+    h_r : float
+        Altitude track [m].
+    altitude_m : float
+        Measured geometric altitude [m].
+    velocity_m_s : float
+        Airspeed [m/s], > 0.
+
+    Returns
+    -------
+    float
+        gamma_s + clip(k (h_r - h) / V, -limit, limit) [rad].
+    """
     if hold_gain_1_s == 0.0:
         return gamma_s
     corr = hold_gain_1_s * (h_r - altitude_m) / velocity_m_s
@@ -235,7 +256,22 @@ def governor_gamma_for_law(hold_gain_1_s, hold_limit_rad, gamma_s, h_r, altitude
 
 
 def climb_rate_limit(kh, decel_m_s2, dh):
-    """hdot_max(dh) [m/s] towards a limit dh away (negative: beyond it)."""
+    """hdot_max(dh) [m/s] towards a limit dh away (negative: beyond it).
+
+    Parameters
+    ----------
+    kh : float
+        Altitude gain [1/s].
+    decel_m_s2 : float
+        Vertical deceleration available [m/s^2].
+    dh : float
+        Distance to the limit [m].
+
+    Returns
+    -------
+    float
+        min(kh dh, sqrt(2 decel dh)) [m/s] for dh > 0, kh dh otherwise.
+    """
     lin = kh * dh
     if dh <= 0.0:
         return lin
@@ -246,7 +282,42 @@ def climb_rate_limit(kh, decel_m_s2, dh):
 def governor_limit_commands(mach_lo, mach_hi, protection, has_ceiling, ceiling_m, floor_m, kh,
                             decel_m_s2, mach_ref, gamma_ref, altitude_m, velocity_m_s):
     """Steps 1 and 2: ``(M_c, gamma_c, flags)`` with the ceiling ``ceiling_m`` at the measured
-    Mach (used when ``protection`` and ``has_ceiling``)."""
+    Mach (used when ``protection`` and ``has_ceiling``).
+
+    Parameters
+    ----------
+    mach_lo, mach_hi : float
+        Mach command range [-].
+    protection : bool
+        Whether the ceiling and floor protection acts.
+    has_ceiling : bool
+        Whether there is a ceiling.
+    ceiling_m : float
+        The ceiling at the measured Mach [m].
+    floor_m : float
+        The floor altitude [m].
+    kh : float
+        Altitude gain [1/s].
+    decel_m_s2 : float
+        Vertical deceleration available [m/s^2].
+    mach_ref : float
+        Mach reference [-].
+    gamma_ref : float
+        Flight-path angle reference [rad].
+    altitude_m : float
+        Measured geometric altitude [m].
+    velocity_m_s : float
+        Airspeed [m/s], > 0.
+
+    Returns
+    -------
+    mach_c : float
+        The limited Mach command [-].
+    gamma_c : float
+        The limited flight-path angle command [rad].
+    flags : int
+        :class:`GovernorFlag` bits (Mach limited, ceiling, floor).
+    """
     flags = 0
     mc = mach_ref
     if mc > mach_hi:
@@ -269,6 +340,30 @@ def governor_filter(g, r, rd, c, rate, accel):
     """One rate- and acceleration-limited second-order filter step of a command (kernel code;
     ``g``: :attr:`CommandGovernor.kernel_constants`); returns the filtered derivative and
     whether a limit acted.
+
+    Parameters
+    ----------
+    g : sequence of float
+        :attr:`CommandGovernor.kernel_constants`: position gain [1/s], rate gain [1/s], gamma
+        rate [rad/s] and acceleration [rad/s^2] limits, Mach rate [1/s] and acceleration
+        [1/s^2] limits, altitude gain [1/s].
+    r : float
+        Filtered command.
+    rd : float
+        Its rate.
+    c : float
+        The command.
+    rate : float
+        Rate limit (units of ``c`` per s).
+    accel : float
+        Acceleration limit (units of ``c`` per s^2).
+
+    Returns
+    -------
+    accel : float
+        The filtered command's second derivative.
+    limited : bool
+        True if the rate limit acted.
     """
     kp, kv = g[0], g[1]
     v = kp * (c - r)
@@ -287,14 +382,62 @@ def governor_filter(g, r, rd, c, rate, accel):
 
 def governor_rates(g, s0, s1, s2, s3, s4, mach_c, gamma_c, velocity_m_s):
     """The filter's and the track's derivatives and the rate flags (steps 3 and 4):
-    ``(s0_dot, .., s4_dot, flags)``."""
+    ``(s0_dot, .., s4_dot, flags)``.
+
+    Parameters
+    ----------
+    g : sequence of float
+        :attr:`CommandGovernor.kernel_constants`: position gain [1/s], rate gain [1/s], gamma
+        rate [rad/s] and acceleration [rad/s^2] limits, Mach rate [1/s] and acceleration
+        [1/s^2] limits, altitude gain [1/s].
+    s0, s1, s2, s3, s4 : float
+        The governor state: shaped Mach M_s [-], its rate [1/s], shaped flight-path angle
+        gamma_s [rad], its rate [rad/s], altitude track h_r [m].
+    mach_c : float
+        Mach command [-].
+    gamma_c : float
+        Flight-path angle command [rad].
+    velocity_m_s : float
+        Airspeed [m/s].
+
+    Returns
+    -------
+    tuple
+        The five state derivatives and the rate flags (int, :class:`GovernorFlag` bits).
+    """
     am, lm = governor_filter(g, s0, s1, mach_c, g[4], g[5])
     ag, lg = governor_filter(g, s2, s3, gamma_c, g[2], g[3])
     return s1, am, s3, ag, velocity_m_s * math.sin(s2), (_MRATE if lm else 0) | (_GRATE if lg else 0)
 
 
 def governor_advance(g, substep_s, s0, s1, s2, s3, s4, mach_c, gamma_c, h_s, velocity_m_s):
-    """:meth:`CommandGovernor.advance` on scalars: ``(s0, .., s4, rate flags)``."""
+    """:meth:`CommandGovernor.advance` on scalars: ``(s0, .., s4, rate flags)``.
+
+    Parameters
+    ----------
+    g : sequence of float
+        :attr:`CommandGovernor.kernel_constants`: position gain [1/s], rate gain [1/s], gamma
+        rate [rad/s] and acceleration [rad/s^2] limits, Mach rate [1/s] and acceleration
+        [1/s^2] limits, altitude gain [1/s].
+    substep_s : float
+        Largest internal (Heun) step [s].
+    s0, s1, s2, s3, s4 : float
+        The governor state: shaped Mach M_s [-], its rate [1/s], shaped flight-path angle
+        gamma_s [rad], its rate [rad/s], altitude track h_r [m].
+    mach_c : float
+        Mach command [-].
+    gamma_c : float
+        Flight-path angle command [rad].
+    h_s : float
+        Interval [s] (nothing is done for h_s <= 0).
+    velocity_m_s : float
+        Airspeed [m/s], held over the interval.
+
+    Returns
+    -------
+    tuple
+        The five states after ``h_s`` and the rate flags at the end (int).
+    """
     if not h_s > 0.0:
         return s0, s1, s2, s3, s4, 0
     if s0 == mach_c and s2 == gamma_c and s1 == 0.0 and s3 == 0.0:  # at rest

@@ -482,6 +482,56 @@ def la_step(k, w, st, p, out, mach, gamma, alpha, q, altitude_m, e1, e2, e3, ele
     the measured state when the caller evaluated them (plain Python: the objects, with their
     errors); the compiled kernel evaluates the shipped tables appended to ``k`` instead.
     Returns 0, or 1 where a table was left (the ceiling's Mach range: NaN).
+
+    Parameters
+    ----------
+    k : numpy.ndarray
+        The law's constants (:meth:`LimitAwareImc._setup`), with the shipped tables appended
+        for the compiled kernel.
+    w : numpy.ndarray
+        The law's warm start (updated).
+    st : numpy.ndarray
+        The internal states: observer (3), governor (5), last outputs (3) and rates (3).
+    p : numpy.ndarray
+        Scratch for the law's point.
+    out : numpy.ndarray
+        Output, length ``_N_LA_OUT``: the law's outputs (:func:`law_evaluate_at`) at 0..13,
+        then M_s, gamma_s, the limited commands M_c and gamma_c, the mismatch estimates
+        d0..d2, ..., the ceiling [m] and the flags at 14..23, and in ``_MODE_RHS`` the
+        states' derivatives at the last 8 entries.
+    mach : float
+        Measured Mach number [-].
+    gamma : float
+        Measured flight-path angle [rad].
+    alpha : float
+        Angle of attack [rad].
+    q : float
+        Pitch rate [rad/s].
+    altitude_m : float
+        Geometric altitude [m].
+    e1, e2, e3 : float
+        Modal coordinates eta_1..eta_3 [m].
+    elevator_rad : float
+        Measured elevator position [rad].
+    fuel_air_ratio : float
+        Measured fuel-air ratio [-].
+    mach_ref : float
+        Mach reference [-].
+    gamma_ref : float
+        Flight-path angle reference [rad].
+    h_s : float
+        Interval to advance the states over [s] (``_MODE_ADVANCE``; nothing for h_s <= 0).
+    mode : int
+        ``_MODE_OUTPUT`` (0), ``_MODE_ADVANCE`` (1) or ``_MODE_RHS`` (2).
+    ceiling_in : float
+        Ceiling at the measured Mach [m] (plain Python path).
+    phi_max_in : float
+        Engine limit on the fuel-air ratio [-] (plain Python path).
+
+    Returns
+    -------
+    int
+        0, or 1 where a table was left.
     """
     law_prepare(k, p, mach, gamma, alpha, altitude_m, e1, e2, e3)
     f0, f1, f2 = law_rates(p, elevator_rad, fuel_air_ratio)
@@ -603,7 +653,54 @@ def la_entry(k, w, st, p, out, mach, gamma, alpha, q, altitude_m, e1, e2, e3, el
     """The compiled entry: :func:`la_step` with the tables in ``k``; returns 0, 2 (nothing done)
     for an input that is not finite or a Mach number not > 0, or 1 (the states untouched) where
     a table was left or an output is not finite (the atmosphere's NaN): the caller re-runs in
-    Python for the error."""
+    Python for the error.
+
+    Parameters
+    ----------
+    k : numpy.ndarray
+        The law's constants (:meth:`LimitAwareImc._setup`), with the shipped tables appended
+        for the compiled kernel.
+    w : numpy.ndarray
+        The law's warm start (updated).
+    st : numpy.ndarray
+        The internal states: observer (3), governor (5), last outputs (3) and rates (3).
+    p : numpy.ndarray
+        Scratch for the law's point.
+    out : numpy.ndarray
+        Output, length ``_N_LA_OUT``: the law's outputs (:func:`law_evaluate_at`) at 0..13,
+        then M_s, gamma_s, the limited commands M_c and gamma_c, the mismatch estimates
+        d0..d2, ..., the ceiling [m] and the flags at 14..23, and in ``_MODE_RHS`` the
+        states' derivatives at the last 8 entries.
+    mach : float
+        Measured Mach number [-].
+    gamma : float
+        Measured flight-path angle [rad].
+    alpha : float
+        Angle of attack [rad].
+    q : float
+        Pitch rate [rad/s].
+    altitude_m : float
+        Geometric altitude [m].
+    e1, e2, e3 : float
+        Modal coordinates eta_1..eta_3 [m].
+    elevator_rad : float
+        Measured elevator position [rad].
+    fuel_air_ratio : float
+        Measured fuel-air ratio [-].
+    mach_ref : float
+        Mach reference [-].
+    gamma_ref : float
+        Flight-path angle reference [rad].
+    h_s : float
+        Interval to advance the states over [s] (``_MODE_ADVANCE``; nothing for h_s <= 0).
+    mode : int
+        ``_MODE_OUTPUT`` (0), ``_MODE_ADVANCE`` (1) or ``_MODE_RHS`` (2).
+
+    Returns
+    -------
+    int
+        0 (done), 1 (states restored: re-run in Python) or 2 (nothing done).
+    """
     chk = (mach + gamma + alpha + q + altitude_m + e1 + e2 + e3 + elevator_rad + fuel_air_ratio
            + mach_ref + gamma_ref + h_s)
     if chk - chk != 0.0 or not mach > 0.0:

@@ -367,6 +367,24 @@ def are_residual(a, b, q, r, p) -> float:
     """Relative residual of A^T P + P A - P B R^-1 B^T P + Q = 0.
 
     ||res||_F / (||A^T P||_F + ||P A||_F + ||P B R^-1 B^T P||_F + ||Q||_F).
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        A, shape (n, n).
+    b : numpy.ndarray
+        B, shape (n, m).
+    q : numpy.ndarray
+        Q, shape (n, n).
+    r : numpy.ndarray
+        R, shape (m, m), invertible.
+    p : numpy.ndarray
+        The candidate solution P, shape (n, n).
+
+    Returns
+    -------
+    float
+        The relative residual [-].
     """
     pbr = p @ b @ np.linalg.solve(r, b.T @ p)
     res = a.T @ p + p @ a - pbr + q

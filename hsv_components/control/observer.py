@@ -109,7 +109,26 @@ def observer_channel_advance(lam: float, xi: float, y0: float, f0: float, y1: fl
                              h_s: float) -> float:
     """One channel of :meth:`DisturbanceObserver.advance` (``h_s > 0``; bandwidth ``lam``
     [1/s]): the exact first-order-hold update of the module docstring.  Plain scalar code,
-    compiled into the limit-aware controller's kernel (:mod:`hsv_components.jit`)."""
+    compiled into the limit-aware controller's kernel (:mod:`hsv_components.jit`).
+
+    Parameters
+    ----------
+    lam : float
+        Observer bandwidth [1/s], > 0.
+    xi : float
+        Observer state at the start.
+    y0, f0 : float
+        Measurement and model rate at the start of the step.
+    y1, f1 : float
+        Measurement and model rate at the end of the step.
+    h_s : float
+        Step [s], > 0.
+
+    Returns
+    -------
+    float
+        The observer state after ``h_s``.
+    """
     lh = lam * h_s
     one_e = -math.expm1(-lh)  # 1 - exp(-l h), accurate for small l h
     w0 = f0 + lam * y0

@@ -87,6 +87,16 @@ _MEMO_SIZE = 16
 def channel_index(name: str) -> int:
     """The channel index of a true value's name (``"alpha_rad"`` -> 2).
 
+    Parameters
+    ----------
+    name : str
+        A name of :data:`CHANNEL_NAMES`.
+
+    Returns
+    -------
+    int
+        Its index.
+
     Raises
     ------
     ValueError
@@ -186,6 +196,22 @@ def standard_normal_samples(seed: int, k: int, n_channels: int = N_CHANNELS,
     first word advances), so the streams of different k never overlap.  ``bit_generator``: a
     ``numpy.random.Philox`` to re-key and reuse (its whole state is set here; building a new
     one costs about 20 us, re-keying 4 us).
+
+    Parameters
+    ----------
+    seed : int
+        Seed (taken mod 2^64).
+    k : int
+        Sample index (taken mod 2^64).
+    n_channels : int, optional
+        Number of channels.
+    bit_generator : numpy.random.Philox, optional
+        A generator to re-key and reuse.
+
+    Returns
+    -------
+    list of float
+        z_c(k), length ``n_channels``.
     """
     bg = np.random.Philox(0) if bit_generator is None else bit_generator
     bg.state = {"bit_generator": "Philox",
@@ -204,6 +230,18 @@ def sample_index(t_s: float, interval_s: float) -> int:
 
     A time within 64 rounding units of a boundary counts as on it (so 0.03 s is sample 3 of
     T = 0.01 s although 0.03 / 0.01 = 2.9999999999999996).
+
+    Parameters
+    ----------
+    t_s : float
+        Time [s].
+    interval_s : float
+        Sample interval T [s], > 0.
+
+    Returns
+    -------
+    int
+        The sample index k.
     """
     x = t_s / interval_s
     n = round(x)

@@ -20,7 +20,19 @@ from .fits import default_cdm, trim_at_mach
 _S = StateIndex
 
 def driver_fit_report(fits: "DriverFits | ImcController") -> dict[str, Any]:
-    """The fit constants and their quality as a JSON-able dict (alpha range also in degrees)."""
+    """The fit constants and their quality as a JSON-able dict (alpha range also in degrees).
+
+    Parameters
+    ----------
+    fits : DriverFits or ImcController
+        The fits, or a controller whose fits to report.
+
+    Returns
+    -------
+    dict
+        Alpha range [rad] and [deg], eta [m], and the constants and fit statistics of
+        Eq. 4.53, 4.54 and 4.55 (corrected and as printed).
+    """
     f = fits.fits if isinstance(fits, ImcController) else fits
     return {
         "alpha_range_rad": list(f.alpha_range_rad),
@@ -210,6 +222,23 @@ def closed_loop_jacobian(controller: ImcController, cdm: CdmModel | None, trim_s
 def closed_loop_eigenvalues(controller: ImcController, cdm: CdmModel | None, trim_state,
                             **kwargs: Any) -> np.ndarray:
     """Eigenvalues [1/s] of :func:`closed_loop_jacobian` (same arguments), largest real part
-    first."""
+    first.
+
+    Parameters
+    ----------
+    controller : ImcController
+        The controller.
+    cdm : CdmModel or None
+        The plant (None: the controller's CDM).
+    trim_state : CdmTrim or array_like
+        Linearization point (a state of shape (11,)).
+    **kwargs
+        The keyword arguments of :func:`closed_loop_jacobian`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex eigenvalues [1/s].
+    """
     a_mat, _ = closed_loop_jacobian(controller, cdm, trim_state, **kwargs)
     return poles(a_mat)

@@ -24,13 +24,45 @@ def trim_at_mach(cdm: CdmModel, mach: float, altitude_m: float, gamma_rad: float
     The CDM is a fit of the truth model and its trims move when it is refitted (one earlier fit
     trimmed the Table 4.2 condition at phi = 1.116, above the actuator range); the stability
     checks analyse the unsaturated law, which has an equilibrium there either way.
+
+    Parameters
+    ----------
+    cdm : CdmModel
+        The design model.
+    mach : float
+        Mach number [-].
+    altitude_m : float
+        Geometric altitude [m].
+    gamma_rad : float, optional
+        Flight-path angle [rad].
+
+    Returns
+    -------
+    CdmTrim
+        The trim.
+
+    Raises
+    ------
+    TrimError
+        If no trim is found (see :func:`trim_cdm`).
     """
     vs = cdm.atmosphere_state(altitude_m)[3]
     return trim_cdm(cdm, mach * vs, altitude_m, gamma_rad, enforce_limits=False)
 
 
 def scenario_trims(cdm: CdmModel | None = None) -> dict[float, CdmTrim]:
-    """CDM trims at the scenario Machs (:data:`SCENARIO_MACHS`) and 104,007 ft, keyed by Mach."""
+    """CDM trims at the scenario Machs (:data:`SCENARIO_MACHS`) and 104,007 ft, keyed by Mach.
+
+    Parameters
+    ----------
+    cdm : CdmModel, optional
+        The design model (default: :func:`default_cdm`).
+
+    Returns
+    -------
+    dict of float to CdmTrim
+        The trims by Mach.
+    """
     cdm = cdm or default_cdm()
     return {m: trim_at_mach(cdm, m, TABLE_4_2_ALTITUDE_M) for m in SCENARIO_MACHS}
 

@@ -67,7 +67,26 @@ class ZeroDynamicsLaw:
 
 def law_quadratic(c, mach, gamma, alpha, small_angle):
     """(A, B, C) of Eq. 4.23, the law's quadratic in the elevator, at (M, gamma, alpha) [-, rad,
-    rad] (``c``: the compact CDM coefficients; ``small_angle``: the thesis's step 4.22)."""
+    rad] (``c``: the compact CDM coefficients; ``small_angle``: the thesis's step 4.22).
+
+    Parameters
+    ----------
+    c : sequence of float
+        The compact CDM coefficients (the first 8 are used).
+    mach : float
+        Mach number [-].
+    gamma : float
+        Flight-path angle [rad].
+    alpha : float
+        Angle of attack [rad].
+    small_angle : bool
+        True: sin alpha ~ alpha, cos alpha ~ 1 (step 4.22).
+
+    Returns
+    -------
+    tuple of float
+        The coefficients (A, B, C) of A de^2 + B de + C = 0.
+    """
     c0, c1, c2, c3, c4, c5, c6, c7 = c[:8]
     if small_angle:
         sa, ca = alpha, 1.0
@@ -148,7 +167,33 @@ def zero_dynamics_law(cdm: CdmModel, mach: float, gamma_rad: float, alpha_rad: f
 
 
 def law_at_state(cdm, atm, x, small_angle, phi_equation, singular_alpha_rad) -> ZeroDynamicsLaw:
-    """The law at a truth-model state x (M = V/a(h), gamma = theta - alpha, eta)."""
+    """The law at a truth-model state x (M = V/a(h), gamma = theta - alpha, eta).
+
+    Parameters
+    ----------
+    cdm : CdmModel
+        The design model.
+    atm : callable
+        Atmosphere, ``h -> (T, p, rho, a)`` (a [m/s] gives M).
+    x : array_like
+        Truth-model state, shape (11,) (SI).
+    small_angle : bool
+        The small-angle step 4.22.
+    phi_equation : {"gamma", "mach"}
+        Which equation gives phi (as :func:`zero_dynamics_law`).
+    singular_alpha_rad : float
+        Alpha band of the singular point (as :func:`zero_dynamics_law`) [rad].
+
+    Returns
+    -------
+    ZeroDynamicsLaw
+        The law's inputs and diagnostics.
+
+    Raises
+    ------
+    ValueError
+        For another ``phi_equation``.
+    """
     v, alpha, h = float(x[_S.VELOCITY]), float(x[_S.ALPHA]), float(x[_S.ALTITUDE])
     mach = v / atm(h)[3]
     gamma = float(x[_S.PITCH_ANGLE]) - alpha
@@ -263,7 +308,23 @@ def zero_dynamics_equilibrium(model=None, cdm: CdmModel | None = None, trim_resu
 
 def default_models(model, cdm, trim_result):
     """The plant, design model, trim and atmosphere of a run: the given ones, or the defaults
-    (a truth model without envelope checks, the fitted CDM, the Table 4.1 trim)."""
+    (a truth model without envelope checks, the fitted CDM, the Table 4.1 trim).
+
+    Parameters
+    ----------
+    model : TruthModel or None
+        Source of the parameters (None: the calibrated record).
+    cdm : CdmModel or None
+        The design model (None: the fitted CDM of the parameters).
+    trim_result : TrimResult or None
+        The trim (None: the Table 4.1 trim of the truth model).
+
+    Returns
+    -------
+    tuple
+        ``(plant, cdm, trim, atmosphere)``: a :class:`TruthModel` without envelope and input
+        checks, the CDM, the trim and the atmosphere's (T, p, rho, a) function.
+    """
     from ...physics.atmosphere import atmosphere_function
     from ...design_model.cdm_fit import fitted_cdm_model
     from ...operating_points.trim import trim

@@ -47,6 +47,26 @@ def divergence_rate(t_s, alpha_rad, alpha_eq_rad: float, *,
     out); log|alpha - alpha_eq| is fitted by a straight line there, iterating the window twice.
     The two-exponential fit a e^(lambda t) + b e^(-lambda t) + c over all samples before the
     upper bound is a cross-check that needs neither the settling cut nor an exact alpha_eq.
+
+    Parameters
+    ----------
+    t_s : array_like
+        Times [s], ascending.
+    alpha_rad : array_like
+        Angle of attack [rad], the same length.
+    alpha_eq_rad : float
+        Equilibrium angle of attack [rad].
+    upper_rad : float, optional
+        Largest |alpha - alpha_eq| of the window [rad].
+    settle_e_folds : float, optional
+        E-folding times skipped at the start.
+
+    Returns
+    -------
+    DivergenceFit
+        Rate [1/s] of the log-linear fit (None with fewer than 8 usable samples), the
+        two-exponential rate [1/s], the window [s], samples used, rms of the fit, and whether
+        the window is settled.
     """
     t = np.asarray(t_s, dtype=float)
     d = np.asarray(alpha_rad, dtype=float) - alpha_eq_rad
@@ -91,6 +111,25 @@ def rhp_transmission_zero(model=None, trim_result=None) -> tuple[float, np.ndarr
     """The positive real transmission zero (delta_e, phi) -> (M, gamma) of the linearized truth model.
 
     Returns (zero [1/s], all zeros_mach_gamma).  Default: the calibrated truth model at Table 4.1.
+
+    Parameters
+    ----------
+    model : TruthModel, optional
+        The truth model (default: the calibrated one).
+    trim_result : TrimResult, optional
+        The trim (default: Table 4.1).
+
+    Returns
+    -------
+    zero : float
+        The largest positive real zero [1/s].
+    zeros : numpy.ndarray
+        All transmission zeros (M, gamma) [1/s], complex.
+
+    Raises
+    ------
+    ValueError
+        If there is no positive real zero.
     """
     from ...operating_points.linearize import linearize
     from ...operating_points.trim import trim
