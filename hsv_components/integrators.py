@@ -43,18 +43,57 @@ DEFAULT_H_MAX_S = 2.5e-3
 
 
 def substeps(h: float, h_max_s: float = DEFAULT_H_MAX_S) -> int:
-    """Number of equal RK4 steps so that each is at most ``h_max_s`` (at least 1)."""
+    """Number of equal RK4 steps so that each is at most ``h_max_s`` (at least 1).
+
+    Parameters
+    ----------
+    h : float
+        Interval [s].
+    h_max_s : float, optional
+        Largest step [s], > 0.
+
+    Returns
+    -------
+    int
+        The number of steps, >= 1.
+    """
     n = int(math.ceil(h / h_max_s - 1e-9))
     return n if n > 1 else 1
 
 
 def model_derivatives(k, aux, x, u, out) -> None:  # pragma: no cover - always rebound
-    """Placeholder: :func:`rk4_advance` is used through :func:`bind_rk4`, which binds this name."""
+    """Placeholder: :func:`rk4_advance` is used through :func:`bind_rk4`, which binds this name.
+
+    Parameters
+    ----------
+    k, aux : object
+        The model's constants.
+    x, u : sequence of float
+        State and input.
+    out : sequence of float
+        Output for dx/dt.
+
+    Raises
+    ------
+    NotImplementedError
+        Always (unbound).
+    """
     raise NotImplementedError("rk4_advance must be bound to a model with bind_rk4()")
 
 
 def bind_rk4(derivatives):
-    """:func:`rk4_advance` calling ``derivatives(k, aux, x, u, out)`` (plain Python)."""
+    """:func:`rk4_advance` calling ``derivatives(k, aux, x, u, out)`` (plain Python).
+
+    Parameters
+    ----------
+    derivatives : callable
+        ``derivatives(k, aux, x, u, out)``, writing dx/dt into ``out``.
+
+    Returns
+    -------
+    callable
+        ``rk4_advance(k, aux, x, u, h, n, out)`` bound to ``derivatives``.
+    """
     from .jit import rebind
     return rebind(rk4_advance, model_derivatives=derivatives)
 
@@ -65,6 +104,21 @@ def rk4_advance(k, aux, x, u, h: float, n: int, out) -> None:
     ``x`` is not modified.  The model is the global ``model_derivatives(k, aux, x, u, dx)``,
     bound per model (:func:`bind_rk4`, or :func:`hsv_components.jit.compile_kernel` with a
     binding), so that one source serves every model, compiled or not.
+
+    Parameters
+    ----------
+    k, aux : object
+        The model's constants, passed through to the derivative function.
+    x : numpy.ndarray or list of float
+        State at the start (not modified).
+    u : numpy.ndarray or list of float
+        Input, held over the interval.
+    h : float
+        Interval [s].
+    n : int
+        Number of equal steps, >= 1.
+    out : numpy.ndarray or list of float
+        Output: the state after ``h``.
     """
     f = model_derivatives
     m = len(x)
@@ -202,7 +256,23 @@ DEFAULT_PAIR = "dopri54"
 
 
 def embedded_pair(key: str) -> EmbeddedPair:
-    """The pair called ``key`` (:data:`PAIRS`); a ValueError naming the allowed keys otherwise."""
+    """The pair called ``key`` (:data:`PAIRS`); a ValueError naming the allowed keys otherwise.
+
+    Parameters
+    ----------
+    key : str
+        A key of :data:`PAIRS` (``"dopri54"`` or ``"tsit54"``).
+
+    Returns
+    -------
+    EmbeddedPair
+        The pair.
+
+    Raises
+    ------
+    ValueError
+        For an unknown key.
+    """
     try:
         return PAIRS[key]
     except (KeyError, TypeError):
@@ -219,7 +289,18 @@ ADAPTIVE_H_MAX_S = 0.05
 @functools.lru_cache(maxsize=16)
 def adaptive_atol(rtol: float) -> np.ndarray:
     """The absolute tolerance of the error-controlled integrator at ``rtol``: rtol x
-    :data:`ADAPTIVE_STATE_SCALE` (read-only, computed once per tolerance: a step's hot path)."""
+    :data:`ADAPTIVE_STATE_SCALE` (read-only, computed once per tolerance: a step's hot path).
+
+    Parameters
+    ----------
+    rtol : float
+        Relative tolerance [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        Read-only absolute tolerance per state, shape (11,), in the state's units.
+    """
     atol = rtol * np.array(ADAPTIVE_STATE_SCALE)
     atol.flags.writeable = False
     return atol
@@ -239,7 +320,22 @@ MAX_STEPS = 200_000
 
 def step_factor_accepted(err: float, err_previous: float, rejected_last: bool) -> float:
     """The step-size factor after an accepted step of error ``err`` (the PI controller, within
-    [:data:`STEP_FACTOR_MIN`, :data:`STEP_FACTOR_MAX`], no growth right after a rejection)."""
+    [:data:`STEP_FACTOR_MIN`, :data:`STEP_FACTOR_MAX`], no growth right after a rejection).
+
+    Parameters
+    ----------
+    err : float
+        Error norm of the accepted step (<= 1).
+    err_previous : float
+        Error norm of the previous accepted step.
+    rejected_last : bool
+        Whether the step before was rejected.
+
+    Returns
+    -------
+    float
+        The factor on the step size.
+    """
     factor = STEP_FACTOR_MAX if err == 0.0 else STEP_SAFETY * err ** -PI_ALPHA * err_previous ** PI_BETA
     if factor > STEP_FACTOR_MAX:
         factor = STEP_FACTOR_MAX
@@ -252,7 +348,18 @@ def step_factor_accepted(err: float, err_previous: float, rejected_last: bool) -
 
 def step_factor_rejected(err: float) -> float:
     """The step-size factor after a rejected step: ``0.9 err^-1/5`` within [0.2, 1] (0.2 for a
-    step whose error is not a number)."""
+    step whose error is not a number).
+
+    Parameters
+    ----------
+    err : float
+        Error norm of the rejected step (> 1 or NaN).
+
+    Returns
+    -------
+    float
+        The factor on the step size, in [0.2, 1].
+    """
     factor = STEP_SAFETY * err ** -0.2 if err == err else STEP_FACTOR_MIN
     if factor < STEP_FACTOR_MIN:
         factor = STEP_FACTOR_MIN
@@ -276,6 +383,34 @@ def dopri54_advance(k, aux, x, u, h: float, rtol: float, atol, h_try: float, h_m
     accumulates the accepted steps, the rejected ones and the derivative evaluations.  The model
     is the global ``model_derivatives``, bound per model (:func:`bind_dopri54`, or
     :func:`hsv_components.jit.compile_kernel` with a binding).
+
+    Parameters
+    ----------
+    k, aux : object
+        The model's constants, passed through to the derivative function.
+    x : numpy.ndarray or list of float
+        State at the start (not modified).
+    u : numpy.ndarray or list of float
+        Input, held over the interval.
+    h : float
+        Interval [s], > 0.
+    rtol : float
+        Relative tolerance.
+    atol : sequence of float
+        Absolute tolerance per state component (:func:`adaptive_atol`).
+    h_try : float
+        First step to try [s] (<= 0: ``min(h, h_max)`` / 10).
+    h_max : float
+        Largest step [s].
+    out : numpy.ndarray or list of float
+        Output: the state after ``h``.
+    stats : numpy.ndarray or list of float
+        Three counters, incremented: accepted steps, rejected steps, derivative evaluations.
+
+    Returns
+    -------
+    float
+        The step size to try next [s].
 
     Raises
     ------
@@ -363,7 +498,41 @@ def dopri54_advance(k, aux, x, u, h: float, rtol: float, atol, h_try: float, h_m
 def tsit54_advance(k, aux, x, u, h: float, rtol: float, atol, h_try: float, h_max: float,
                    out, stats) -> float:
     """:func:`dopri54_advance` with the Tsitouras 5(4) pair (same arguments, controller, error
-    norm, landing and FSAL reuse; only the tableau differs)."""
+    norm, landing and FSAL reuse; only the tableau differs).
+
+    Parameters
+    ----------
+    k, aux : object
+        The model's constants, passed through to the derivative function.
+    x : numpy.ndarray or list of float
+        State at the start (not modified).
+    u : numpy.ndarray or list of float
+        Input, held over the interval.
+    h : float
+        Interval [s], > 0.
+    rtol : float
+        Relative tolerance.
+    atol : sequence of float
+        Absolute tolerance per state component (:func:`adaptive_atol`).
+    h_try : float
+        First step to try [s] (<= 0: ``min(h, h_max)`` / 10).
+    h_max : float
+        Largest step [s].
+    out : numpy.ndarray or list of float
+        Output: the state after ``h``.
+    stats : numpy.ndarray or list of float
+        Three counters, incremented: accepted steps, rejected steps, derivative evaluations.
+
+    Returns
+    -------
+    float
+        The step size to try next [s].
+
+    Raises
+    ------
+    ValueError
+        After :data:`MAX_STEPS` steps, or when the step falls below 1e-12 of ``h``.
+    """
     f = model_derivatives
     m = len(x)
     y = x.copy()
@@ -451,11 +620,41 @@ KERNEL_FUNCTIONS = (step_factor_accepted, step_factor_rejected, dopri54_advance,
 
 def bind_pair(derivatives, pair: str = DEFAULT_PAIR):
     """The stepping function of ``pair`` (:data:`PAIRS`) calling ``derivatives(k, aux, x, u,
-    out)`` (plain Python)."""
+    out)`` (plain Python).
+
+    Parameters
+    ----------
+    derivatives : callable
+        ``derivatives(k, aux, x, u, out)``, writing dx/dt into ``out``.
+    pair : str, optional
+        A key of :data:`PAIRS`.
+
+    Returns
+    -------
+    callable
+        The pair's stepping function (the signature of :func:`dopri54_advance`) bound to
+        ``derivatives``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown pair.
+    """
     from .jit import rebind
     return rebind(PAIR_FUNCTIONS[embedded_pair(pair).key], model_derivatives=derivatives)
 
 
 def bind_dopri54(derivatives):
-    """:func:`dopri54_advance` calling ``derivatives(k, aux, x, u, out)`` (plain Python)."""
+    """:func:`dopri54_advance` calling ``derivatives(k, aux, x, u, out)`` (plain Python).
+
+    Parameters
+    ----------
+    derivatives : callable
+        ``derivatives(k, aux, x, u, out)``, writing dx/dt into ``out``.
+
+    Returns
+    -------
+    callable
+        :func:`dopri54_advance` bound to ``derivatives``.
+    """
     return bind_pair(derivatives, "dopri54")

@@ -167,7 +167,18 @@ def cache_status() -> CacheStatus:
 
 def add_kernel_cache_dir(path) -> bool:
     """Search the folder ``path`` (read-only, e.g. an FMU's ``resources/kernel_cache``) for
-    compiled kernels after the writable cache; False if it is not a folder."""
+    compiled kernels after the writable cache; False if it is not a folder.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The folder.
+
+    Returns
+    -------
+    bool
+        True if it is a folder (it is then searched).
+    """
     path = os.path.abspath(os.fspath(path))
     if not os.path.isdir(path):
         return False
@@ -212,7 +223,18 @@ def compile_stats() -> CompileStats:
 
 def on_compile(callback: Callable[[], None]) -> Callable[[], None]:
     """Call ``callback()`` whenever a kernel compilation starts (a cache miss); returns a
-    function that unregisters it."""
+    function that unregisters it.
+
+    Parameters
+    ----------
+    callback : callable
+        Called without arguments.
+
+    Returns
+    -------
+    callable
+        ``remove()``, which unregisters the callback.
+    """
     _compile_callbacks.append(callback)
 
     def remove() -> None:
@@ -339,7 +361,20 @@ class KernelDomainError(ValueError):
 
 
 def rebind(func: Callable, **bindings: Callable) -> Callable:
-    """A plain-Python copy of ``func`` whose global names in ``bindings`` mean something else."""
+    """A plain-Python copy of ``func`` whose global names in ``bindings`` mean something else.
+
+    Parameters
+    ----------
+    func : callable
+        A plain Python function.
+    **bindings : callable
+        Global name -> the object it means in the copy.
+
+    Returns
+    -------
+    callable
+        The copy (same code, defaults, closure, name and docstring).
+    """
     ns = dict(func.__globals__)
     ns.update(bindings)
     f = types.FunctionType(func.__code__, ns, func.__name__, func.__defaults__, func.__closure__)
@@ -424,5 +459,18 @@ def _sources_digest(functions: Iterable[Callable], full: bool = False) -> str:
 
 
 def error_hook_kernel(code: int, value: float, lower: float, upper: float) -> None:  # pragma: no cover
-    """Compiled stand-in of a raising error hook (only ever compiled): a constant message."""
+    """Compiled stand-in of a raising error hook (only ever compiled): a constant message.
+
+    Parameters
+    ----------
+    code : int
+        Error code (not reported).
+    value, lower, upper : float
+        The offending value and its range (not reported).
+
+    Raises
+    ------
+    KernelDomainError
+        Always.
+    """
     raise KernelDomainError("hsv_components kernel: domain error (re-run in Python for the details)")

@@ -15,7 +15,18 @@ import numpy as np
 
 
 def to_strict(obj: Any) -> Any:
-    """``obj`` with every non-finite float as None and numpy values as Python ones."""
+    """``obj`` with every non-finite float as None and numpy values as Python ones.
+
+    Parameters
+    ----------
+    obj : Any
+        Nested dicts, lists, tuples, numpy arrays and scalars.
+
+    Returns
+    -------
+    Any
+        The converted object (tuples and arrays become lists).
+    """
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
@@ -31,7 +42,22 @@ def to_strict(obj: Any) -> Any:
 
 def dumps(obj: Any, default=None, **kwargs) -> str:
     """:func:`json.dumps` of :func:`to_strict` ``(obj)`` (``allow_nan=False``); ``default``
-    converts other objects (applied before the conversion, so its results are strict too)."""
+    converts other objects (applied before the conversion, so its results are strict too).
+
+    Parameters
+    ----------
+    obj : Any
+        The object.
+    default : callable, optional
+        As in :func:`json.dumps`.
+    **kwargs
+        Further arguments of :func:`json.dumps`.
+
+    Returns
+    -------
+    str
+        Strict JSON (NaN and infinities as ``null``).
+    """
     if default is not None:
         obj = json.loads(json.dumps(obj, default=default, allow_nan=True))
     return json.dumps(to_strict(obj), allow_nan=False, **kwargs)

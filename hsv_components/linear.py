@@ -209,6 +209,21 @@ def poles(A) -> np.ndarray:
 
     Ties in the real part (complex pairs) are ordered by imaginary part, positive first.
     Returns a complex array of length ``n`` [1/s if ``A`` is in 1/s].
+
+    Parameters
+    ----------
+    A : array_like
+        Square matrix, shape (n, n).
+
+    Returns
+    -------
+    numpy.ndarray
+        The eigenvalues, complex, shape (n,).
+
+    Raises
+    ------
+    ValueError
+        If ``A`` is not a square 2-D matrix.
     """
     a = np.asarray(A, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1]:

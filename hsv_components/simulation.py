@@ -27,6 +27,39 @@ def integrate_with_stops(fun, t_end, y0, events, names, *, method, rtol, atol, m
     event at t0 and after each accepted step), so when a right-hand-side evaluation of a trial
     step raises (:class:`OutOfDomainError` or :class:`RunStopped`) the trajectory up to the
     last accepted step is kept.  Returns (t, y (n, m), reason, message).
+
+    Parameters
+    ----------
+    fun : callable
+        Right-hand side ``fun(t, y)``.
+    t_end : float
+        End time [s] (the run starts at 0).
+    y0 : array_like
+        Initial state, shape (m,).
+    events : list of callable
+        Terminal event functions of :func:`scipy.integrate.solve_ivp`.
+    names : list of tuple of str
+        ``(reason, message)`` of each event, in the same order.
+    method : str
+        The solve_ivp method.
+    rtol : float
+        Relative tolerance.
+    atol : float or array_like
+        Absolute tolerance.
+    max_step : float
+        Largest step [s].
+
+    Returns
+    -------
+    t : numpy.ndarray
+        Times [s], shape (n,).
+    y : numpy.ndarray
+        States, shape (n, m).
+    reason : str
+        ``"completed"``, an event's reason, ``"out_of_domain"``, ``"solver_failed"`` or the
+        reason of a :class:`RunStopped`.
+    message : str
+        What happened, for the user.
     """
     rec_t: list[float] = []
     rec_y: list[np.ndarray] = []

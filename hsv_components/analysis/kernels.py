@@ -31,7 +31,23 @@ def warm_kernels(tags: Iterable[str] = KERNEL_TAGS) -> dict[str, str]:
     of each of the controller's entry points (the FMU's step, the reference's right-hand side,
     the thesis law's evaluation).
     Returns tag -> cache folder (:data:`hsv_components.jit.KERNEL_FOLDERS`); empty without numba.
-    ``fmus/build.py`` calls it to ship the cache inside the FMUs."""
+    ``fmus/build.py`` calls it to ship the cache inside the FMUs.
+
+    Parameters
+    ----------
+    tags : iterable of str, optional
+        Kernels to warm, of :data:`KERNEL_TAGS` (default: all).
+
+    Returns
+    -------
+    dict of str to str
+        Tag -> cache folder.
+
+    Raises
+    ------
+    ValueError
+        For a tag that is not in :data:`KERNEL_TAGS`.
+    """
     tags = tuple(tags)
     bad = [t for t in tags if t not in KERNEL_TAGS]
     if bad:

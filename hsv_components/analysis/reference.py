@@ -291,7 +291,27 @@ _CONTROLLER_COLUMNS = ("mach_ref_shaped", "gamma_ref_shaped_rad", "d_mach_1_s", 
 def with_trim_offset(case: ReferenceCase, law, params: VehicleParameters | None = None):
     """``law`` with the trim offset solved at the case's trim
     (:func:`hsv_components.control.trim_offset.solve_trim_offset`), as the controller FMU's
-    ``trim_offset`` option solves it at initialization."""
+    ``trim_offset`` option solves it at initialization.
+
+    Parameters
+    ----------
+    case : ReferenceCase
+        The case (its start and first command).
+    law : ImcController
+        The law as designed.
+    params : VehicleParameters, optional
+        The plant's parameters (default: the calibrated record).
+
+    Returns
+    -------
+    TrimOffsetImc
+        The law with its trim offset.
+
+    Raises
+    ------
+    ValueError
+        If the offset cannot be solved (see :func:`solve_trim_offset`).
+    """
     from ..control.trim_offset import solve_trim_offset
     loop = ClosedLoop(case, params, law)
     z = loop.initial_state()
@@ -459,6 +479,27 @@ def simulate(case: ReferenceCase, method: str = DEFAULT_METHOD, params: VehicleP
 
     ``method``: one of :data:`PROJECT_METHODS` (the plants' error-controlled pairs, default
     ``"dopri54"``) or :data:`SCIPY_METHODS` (scipy ``solve_ivp``, the cross-check).
+
+    Parameters
+    ----------
+    case : ReferenceCase
+        The case.
+    method : str, optional
+        The integrator.
+    params : VehicleParameters, optional
+        The plant's parameters (default: the calibrated record).
+    controller : optional
+        The control law (default: the one the case builds).
+
+    Returns
+    -------
+    ReferenceResult
+        Time histories on the case's output grid (SI), the stop reason and the statistics.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``method``.
     """
     if method not in PROJECT_METHODS and method not in SCIPY_METHODS:
         raise ValueError(f"simulate: method={method!r} is not allowed; the project's integrators "
@@ -510,7 +551,24 @@ def simulate(case: ReferenceCase, method: str = DEFAULT_METHOD, params: VehicleP
 
 # ---------------------------------------------------------------------------------------
 def settle_time(t: np.ndarray, err: np.ndarray, band: float, t_from: float = 0.0) -> float:
-    """First time after ``t_from`` from which |err| stays below ``band`` to the end (nan if never)."""
+    """First time after ``t_from`` from which |err| stays below ``band`` to the end (nan if never).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times [s], ascending.
+    err : numpy.ndarray
+        Error, the same shape.
+    band : float
+        Band on |err|, in the unit of ``err``.
+    t_from : float, optional
+        Start of the search [s].
+
+    Returns
+    -------
+    float
+        Settling time [s] (absolute, not relative to ``t_from``), or NaN.
+    """
     sel = t >= t_from
     tt, ee = t[sel], np.abs(err[sel])
     outside = np.nonzero(ee >= band)[0]
@@ -521,7 +579,20 @@ def settle_time(t: np.ndarray, err: np.ndarray, band: float, t_from: float = 0.0
 
 
 def tracking_metrics(res: ReferenceResult) -> dict:
-    """Settling of M (0.01) and gamma (0.01 deg) per command, limit occupancy, NMP extrema."""
+    """Settling of M (0.01) and gamma (0.01 deg) per command, limit occupancy, NMP extrema.
+
+    Parameters
+    ----------
+    res : ReferenceResult
+        The result of :func:`simulate`.
+
+    Returns
+    -------
+    dict
+        ``stop_reason``, ``completed`` and ``phases``: per command, settling times [s], end
+        errors (M; gamma in deg), time at the throttle and elevator limits [s], gamma extrema
+        [deg] and the peak alpha error [deg].
+    """
     t = res.t
     g = res.gamma_rad
     alpha = res.z[:, _S.ALPHA]
@@ -552,7 +623,24 @@ def tracking_metrics(res: ReferenceResult) -> dict:
 
 
 def compare(a: ReferenceResult, b: ReferenceResult) -> dict:
-    """Largest differences of M, gamma [deg] and alpha [deg] on the common output times."""
+    """Largest differences of M, gamma [deg] and alpha [deg] on the common output times.
+
+    Parameters
+    ----------
+    a, b : ReferenceResult
+        The two results.
+
+    Returns
+    -------
+    dict
+        ``samples``, ``max_abs_mach``, ``max_abs_gamma_deg`` [deg], ``max_abs_alpha_deg``
+        [deg] and the two ``methods``.
+
+    Raises
+    ------
+    ValueError
+        If the output times differ (beyond 1e-9 s) or one result is empty.
+    """
     n = min(a.t.size, b.t.size)
     if n == 0 or not np.allclose(a.t[:n], b.t[:n], rtol=0.0, atol=1e-9):
         raise ValueError("compare: the two results have no common output grid")
@@ -568,7 +656,21 @@ def compare(a: ReferenceResult, b: ReferenceResult) -> dict:
 def nonminimum_phase_start(res: ReferenceResult, window_s: float = 5.0) -> dict:
     """Signed extrema of the first seconds after the first command (thesis Fig. 4.9): the
     elevator's first move, the pitch rate's first extremum and the flight-path angle's first
-    excursions, with their times."""
+    excursions, with their times.
+
+    Parameters
+    ----------
+    res : ReferenceResult
+        The result of :func:`simulate`.
+    window_s : float, optional
+        Window from t = 0 [s].
+
+    Returns
+    -------
+    dict
+        Elevator change [deg], pitch rate peak [deg/s] and gamma change extrema [deg] relative
+        to the start, each with its time [s].
+    """
     sel = res.t <= window_s
     t = res.t[sel]
     de = res.z[sel, N_STATES] - res.z[0, N_STATES]
@@ -586,7 +688,23 @@ def nonminimum_phase_start(res: ReferenceResult, window_s: float = 5.0) -> dict:
 
 
 def command_response(res: ReferenceResult, command_time_s: float, window_s: float = 10.0) -> dict:
-    """Signed flight-path extrema in the window after a command (thesis Fig. 4.8)."""
+    """Signed flight-path extrema in the window after a command (thesis Fig. 4.8).
+
+    Parameters
+    ----------
+    res : ReferenceResult
+        The result of :func:`simulate`.
+    command_time_s : float
+        Time of the command [s].
+    window_s : float, optional
+        Window after the command [s].
+
+    Returns
+    -------
+    dict
+        Gamma change extrema [deg] relative to the window's start and their times after the
+        command [s].
+    """
     sel = (res.t >= command_time_s) & (res.t <= command_time_s + window_s)
     t = res.t[sel]
     g = res.gamma_rad[sel] - res.gamma_rad[sel][0]
@@ -613,7 +731,24 @@ def thesis_mach_tracking(variant: str = "exact", gains=None, output_interval_s: 
                          limit_aware: bool = True) -> ReferenceCase:
     """Table 4.2 start, M_r 8.89 -> 10.5 at 0 s -> 9.5 at :data:`THESIS_SWITCH_S`, gamma_r 0;
     by default with the limit-aware law (the controller FMU's default), ``limit_aware=False``:
-    the thesis's law alone."""
+    the thesis's law alone.
+
+    Parameters
+    ----------
+    variant : {"thesis", "exact"}, optional
+        Variant of the thesis's law.
+    gains : tuple of float, optional
+        The law's gains (None: the controller's defaults).
+    output_interval_s : float, optional
+        Output interval [s].
+    limit_aware : bool, optional
+        Whether the limit-aware law is used.
+
+    Returns
+    -------
+    ReferenceCase
+        The case.
+    """
     return ReferenceCase("thesis_mach_tracking", commands=(Command(0.0, 10.5), Command(THESIS_SWITCH_S, 9.5)),
                          stop_time_s=THESIS_STOP_S, output_interval_s=output_interval_s, gains=gains,
                          variant=variant, limit_aware=limit_aware)
@@ -623,14 +758,35 @@ def thesis_gains_case(variant: str = "exact", mach_ref: float = 8.9) -> Referenc
     """The Table 4.2 start with the Table 4.3 gains (1, 7, 1, 4), 60 s, and a Mach command small
     enough to keep the throttle off its limit (0.01 above trim): the unsaturated loop, whose
     linearization the gain check finds unstable.  (With the 10.5 command the throttle saturates,
-    step 1 drops the Mach row, and the remaining loop happens to be stable for these gains.)"""
+    step 1 drops the Mach row, and the remaining loop happens to be stable for these gains.)
+
+    Parameters
+    ----------
+    variant : {"thesis", "exact"}, optional
+        Variant of the thesis's law.
+    mach_ref : float, optional
+        The Mach command [-].
+
+    Returns
+    -------
+    ReferenceCase
+        The case.
+    """
     from ..control.imc import TABLE_4_3
     return ReferenceCase("thesis_gains", commands=(Command(0.0, mach_ref),), stop_time_s=60.0,
                          output_interval_s=0.02, gains=tuple(TABLE_4_3), variant=variant)
 
 
 def save_result(res: ReferenceResult, path) -> None:
-    """Time histories to a compressed .npz with named columns (SI)."""
+    """Time histories to a compressed .npz with named columns (SI).
+
+    Parameters
+    ----------
+    res : ReferenceResult
+        The result of :func:`simulate`.
+    path : str or path-like
+        The output file (numpy adds ``.npz`` when missing).
+    """
     from ..state import STATE_NAMES
     np.savez_compressed(path, t_s=res.t, z=res.z, columns=np.array(list(STATE_NAMES) + [
         "elevator_position_rad", "fuel_air_ratio_position"]), mach=res.mach, mach_ref=res.mach_ref,

@@ -280,7 +280,18 @@ def _mean_value_bounds(loop: ClosedLoop, s: Mapping[str, np.ndarray]) -> dict[in
 
 
 def value_stats(x: np.ndarray) -> dict[str, float]:
-    """Smallest, largest and largest absolute value of an array."""
+    """Smallest, largest and largest absolute value of an array.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The values, not empty.
+
+    Returns
+    -------
+    dict of str to float
+        ``min``, ``max`` and ``max_abs``.
+    """
     return {"min": float(np.min(x)), "max": float(np.max(x)), "max_abs": float(np.max(np.abs(x)))}
 
 

@@ -245,7 +245,18 @@ def default_cdm() -> CdmModel:
 
 
 def driver_fits_for(cdm: CdmModel):
-    """The driver-function fits of a CDM, computed once per model."""
+    """The driver-function fits of a CDM, computed once per model.
+
+    Parameters
+    ----------
+    cdm : CdmModel
+        The design model (cached by identity).
+
+    Returns
+    -------
+    DriverFits
+        The fits of :func:`fit_driver_functions`.
+    """
     key = ("fits", id(cdm))
     if key not in _CACHE:
         _CACHE[key] = (cdm, fit_driver_functions(cdm))
@@ -253,7 +264,23 @@ def driver_fits_for(cdm: CdmModel):
 
 
 def scenario_trims_for(cdm: CdmModel):
-    """The CDM trims of the thesis scenario (per Mach command), computed once per model."""
+    """The CDM trims of the thesis scenario (per Mach command), computed once per model.
+
+    Parameters
+    ----------
+    cdm : CdmModel
+        The design model (cached by identity).
+
+    Returns
+    -------
+    dict of float to CdmTrim
+        The trims by Mach.
+
+    Raises
+    ------
+    TrimError
+        If a scenario trim fails.
+    """
     key = ("trims", id(cdm))
     if key not in _CACHE:
         _CACHE[key] = (cdm, scenario_trims(cdm))
@@ -261,7 +288,20 @@ def scenario_trims_for(cdm: CdmModel):
 
 
 def nearest_trim_alpha(cdm: CdmModel, mach: float) -> float:
-    """The trim angle of attack [rad] of the scenario Mach number nearest to ``mach``."""
+    """The trim angle of attack [rad] of the scenario Mach number nearest to ``mach``.
+
+    Parameters
+    ----------
+    cdm : CdmModel
+        The design model.
+    mach : float
+        Mach number [-].
+
+    Returns
+    -------
+    float
+        Angle of attack [rad].
+    """
     trims = scenario_trims_for(cdm)
     m = min(trims, key=lambda k: abs(k - mach))
     return trims[m].alpha_rad
