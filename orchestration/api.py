@@ -155,7 +155,23 @@ def _as_structured(columns: dict[str, np.ndarray]) -> np.ndarray:
 def load_results(run_dir: str | Path) -> RunData:
     """The time histories and record of a run or reference folder (``-o DIR`` of
     ``hsv-cosim run`` / ``reference``); raises :class:`~orchestration.results.RunFolderError`
-    for a folder that is not one."""
+    for a folder that is not one.
+
+    Parameters
+    ----------
+    run_dir : str or pathlib.Path
+        The run or reference folder.
+
+    Returns
+    -------
+    RunData
+        The columns as a structured array, the run record and the unit of each column.
+
+    Raises
+    ------
+    RunFolderError
+        For a folder that is not a run or reference folder.
+    """
     run_dir = Path(run_dir)
     columns, meta = _load_results(run_dir)
     data = _as_structured(columns)
@@ -176,7 +192,30 @@ def _override(doc: dict, key: str, value: Any) -> None:
 
 def scenario_file(path_or_name: str | Path, folder: Path, **overrides) -> Path:
     """The scenario to run: the file (or shipped scenario) itself, or, with ``overrides``, a
-    copy with them applied, written to ``folder/scenario.toml``."""
+    copy with them applied, written to ``folder/scenario.toml``.
+
+    Parameters
+    ----------
+    path_or_name : str or pathlib.Path
+        A scenario file or a shipped scenario's name.
+    folder : pathlib.Path
+        Where the copy with the overrides is written (created if needed).
+    **overrides
+        Scenario settings to change, ``table__key=value`` (``__`` separates the TOML tables,
+        e.g. ``scenario__stop_time_s=30.0``).
+
+    Returns
+    -------
+    pathlib.Path
+        The scenario file to run.
+
+    Raises
+    ------
+    ScenarioError
+        If the scenario does not exist or cannot be read as TOML.
+    ValueError
+        If an override's table path names a value that is not a table.
+    """
     # lazy: orchestration.scenario (pydantic) adds 0.12 s to the 0.07 s of this module (measured);
     # loading results needs numpy only
     from .scenario import ScenarioError
@@ -210,6 +249,30 @@ def run_scenario(path_or_name: str | Path, out_dir: str | Path | None = None, *,
     :class:`~orchestration.scenario.ScenarioError`).  A run stopped by the FMUs, the master or
     Ctrl-C returns with ``record.completed`` false and its reason; see
     :func:`orchestration.run.run_scenario` for the exceptions before the loop.
+
+    Parameters
+    ----------
+    path_or_name : str or pathlib.Path
+        A scenario file or a shipped scenario's name.
+    out_dir : str or pathlib.Path, optional
+        The output folder (default: a new temporary folder).
+    fmu_dir : str or pathlib.Path, optional
+        Folder of the FMUs (default: the project's, built when needed).
+    progress : bool, optional
+        Print the set-up steps and the run's progress.
+    **overrides
+        Scenario settings to change, ``table__key=value`` (``__`` separates the TOML tables,
+        e.g. ``scenario__stop_time_s=30.0``).
+
+    Returns
+    -------
+    RunData
+        What the run wrote (see :func:`load_results`).
+
+    Raises
+    ------
+    ScenarioError
+        For every problem of the scenario, against the FMUs and the initial conditions too.
     """
     # lazy: the run and its composition root (FMI, fmpy, the numba kernels) cost 0.9 s to import
     # (measured); loading results needs numpy only
@@ -230,7 +293,30 @@ def run_scenario(path_or_name: str | Path, out_dir: str | Path | None = None, *,
 def run_reference(path_or_name: str | Path, out_dir: str | Path | None = None, *,
                   method: str = "dopri54", **overrides) -> RunData:
     """The scenario's commands through the monolithic reference (one ODE: truth model,
-    actuators, controller), as ``hsv-cosim reference`` does; same result format as a run."""
+    actuators, controller), as ``hsv-cosim reference`` does; same result format as a run.
+
+    Parameters
+    ----------
+    path_or_name : str or pathlib.Path
+        A scenario file or a shipped scenario's name.
+    out_dir : str or pathlib.Path, optional
+        The output folder (default: a new temporary folder).
+    method : str, optional
+        The integrator (as :func:`hsv_components.analysis.reference.simulate`).
+    **overrides
+        Scenario settings to change, ``table__key=value`` (``__`` separates the TOML tables,
+        e.g. ``scenario__stop_time_s=30.0``).
+
+    Returns
+    -------
+    RunData
+        What the reference wrote (see :func:`load_results`).
+
+    Raises
+    ------
+    ScenarioError
+        For a problem of the scenario or its initial conditions.
+    """
     # lazy: the reference path (numba kernels, scipy) costs 0.9 s to import (measured); loading
     # results needs numpy only
     from .composition import check_initial_conditions
@@ -273,7 +359,24 @@ class CampaignData:
 
 
 def load_campaign(campaign_dir: str | Path) -> CampaignData:
-    """The finished cases and the summary of a campaign folder (``hsv-cosim campaign -o DIR``)."""
+    """The finished cases and the summary of a campaign folder (``hsv-cosim campaign -o DIR``).
+
+    Parameters
+    ----------
+    campaign_dir : str or pathlib.Path
+        The campaign folder.
+
+    Returns
+    -------
+    CampaignData
+        The cases as a structured array (one row per case, sorted by case), the summary
+        (empty if ``summary.json`` is missing) and the folder.
+
+    Raises
+    ------
+    RunFolderError
+        If the folder has neither ``plan.json`` nor ``cases.jsonl``.
+    """
     # lazy: the campaign store pulls scipy.special in through the plan, 0.3 s (measured); loading
     # a run's results needs numpy only
     from .campaign_store import CampaignStore

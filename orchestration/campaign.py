@@ -186,6 +186,15 @@ def _needed_columns(sc: Scenario, variables: dict) -> tuple[tuple[str, ...], tup
 def prepare(path: str | Path, n_cases: int | None = None, fmu_dir: Path | None = None):
     """Load and check the campaign (schema, components, FMUs), build the FMUs, make the plan.
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The campaign scenario file.
+    n_cases : int, optional
+        Number of cases (default: ``campaign.cases``).
+    fmu_dir : pathlib.Path, optional
+        Folder of the FMUs (default: the project's, built when needed).
+
     Returns
     -------
     (Scenario, sha256 of the file, Plan, fmu folder, extra output columns, history columns)
@@ -229,6 +238,13 @@ def _plan_difference(stored: dict, plan: Plan) -> str:
 
 def summarize(rows: list[dict], total: int) -> dict:
     """Counts, the pass rate and each criterion's pass rate of the finished rows.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The finished case rows.
+    total : int
+        Number of cases of the campaign.
 
     Returns
     -------

@@ -127,6 +127,19 @@ def run_metrics(cols: dict[str, np.ndarray], metadata: dict, completed: bool, st
     """Tracking metrics per command (:func:`hsv_components.analysis.reference.tracking_metrics` on the
     run's columns).
 
+    Parameters
+    ----------
+    cols : dict of str to numpy.ndarray
+        The run's columns (``time_s`` and the recorded variables, SI).
+    metadata : dict
+        The run's metadata (the scenario and its connections).
+    completed : bool
+        Whether the run reached its stop time.
+    stop_reason : str
+        Why the run stopped.
+    stop_time_s : float
+        The scenario's stop time [s].
+
     Returns
     -------
     dict
@@ -158,6 +171,15 @@ def run_metrics(cols: dict[str, np.ndarray], metadata: dict, completed: bool, st
 def history_grid(start_time_s: float, stop_time_s: float, interval_s: float) -> np.ndarray:
     """The compact history's times: ``start_time_s`` to ``stop_time_s`` every ``interval_s``.
 
+    Parameters
+    ----------
+    start_time_s : float
+        First time [s].
+    stop_time_s : float
+        Last time [s].
+    interval_s : float
+        Spacing [s], > 0.
+
     Returns
     -------
     ndarray
@@ -170,6 +192,19 @@ def history_grid(start_time_s: float, stop_time_s: float, interval_s: float) -> 
 def compact_history(t: np.ndarray, cols: dict[str, np.ndarray], names: Iterable[str], start_time_s: float,
                     stop_time_s: float, interval_s: float) -> dict[str, np.ndarray]:
     """``names`` interpolated onto the campaign's history grid.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The record's times [s], ascending.
+    cols : dict of str to numpy.ndarray
+        The recorded columns.
+    names : iterable of str
+        The columns to keep.
+    start_time_s, stop_time_s : float
+        Span of the grid [s].
+    interval_s : float
+        Spacing of the grid [s].
 
     Returns
     -------

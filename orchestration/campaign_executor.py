@@ -99,6 +99,22 @@ def run_case(task: CaseTask) -> dict:
 
     Never raises for a failing or erroring case (the error is in the row); raises
     :class:`CaseInterrupted` only when Ctrl-C stopped it.
+
+    Parameters
+    ----------
+    task : CaseTask
+        The case, its base scenario, the FMU folder and the columns to record.
+
+    Returns
+    -------
+    dict
+        ``row`` (status, criteria outcomes and margins, metrics), ``history`` (the compact
+        history) and ``files``.
+
+    Raises
+    ------
+    CaseInterrupted
+        When Ctrl-C stopped the case (or the worker saw it before the start).
     """
     global _IN_CASE
     case, sc_base = task.case, task.base

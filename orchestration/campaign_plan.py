@@ -108,6 +108,11 @@ def _samples(camp: CampaignSpec, n: int) -> np.ndarray:
 def scenario_fingerprint_model(sc: Scenario) -> dict:
     """The validated scenario as JSON data without the settings that do not change a case.
 
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+
     Returns
     -------
     dict
@@ -123,6 +128,21 @@ def scenario_fingerprint_model(sc: Scenario) -> dict:
 
 def sample_plan(sc: Scenario, n_cases: int | None = None, fmu_hashes: dict[str, str] | None = None) -> Plan:
     """Every case of the campaign (the first ``n_cases``, default ``campaign.cases``).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated campaign scenario.
+    n_cases : int, optional
+        Number of cases (default: ``campaign.cases``), >= 1.
+    fmu_hashes : dict of str to str, optional
+        FMU name -> SHA-256 (part of the plan's fingerprint).
+
+    Returns
+    -------
+    Plan
+        The cases (dispersed SI parameter values ``component.parameter`` and noise seeds), the
+        fingerprint, the seed and the FMU hashes.
 
     Raises
     ------

@@ -41,7 +41,18 @@ def _pyplot():
 
 
 def thesis_units(name: str) -> tuple[float, str, str]:
-    """(divisor to thesis units, unit, the name without its SI suffix) of a column name."""
+    """(divisor to thesis units, unit, the name without its SI suffix) of a column name.
+
+    Parameters
+    ----------
+    name : str
+        A column name with an SI suffix (e.g. ``alpha_rad``).
+
+    Returns
+    -------
+    tuple
+        ``(divisor, unit, stem)``; ``(1.0, "-", name)`` for a name without a known suffix.
+    """
     for suffix, factor, unit in _THESIS:
         if name.endswith(suffix):
             return factor, unit, name[: -len(suffix)]
@@ -55,7 +66,20 @@ def _label(column: str) -> str:
 
 
 def load_histories(out_dir: Path, case_ids: list[int]) -> tuple[np.ndarray, dict[str, np.ndarray], list[int]]:
-    """(time grid, column -> (cases x times) array, the case ids found) of the compact histories."""
+    """(time grid, column -> (cases x times) array, the case ids found) of the compact histories.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The campaign folder (its ``histories`` subfolder).
+    case_ids : list of int
+        The cases to load (the missing ones, and those on another grid, are left out).
+
+    Returns
+    -------
+    tuple
+        ``(t [s], {column: array (cases, times)}, found case ids)``; empty when none is found.
+    """
     grid, stacks, found = None, {}, []
     for cid in case_ids:
         p = out_dir / "histories" / f"{case_name(cid)}.npz"
@@ -77,6 +101,22 @@ def load_histories(out_dir: Path, case_ids: list[int]) -> tuple[np.ndarray, dict
 
 
 def percentile_bands(out_dir: Path, rows: list[dict], path: Path) -> Path | None:
+    """Percentile bands of each history column over the cases, the failing cases drawn.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The campaign folder.
+    rows : list of dict
+        The case rows.
+    path : pathlib.Path
+        The PNG file (its folder is created).
+
+    Returns
+    -------
+    pathlib.Path or None
+        ``path``, or None when no history was found.
+    """
     plt = _pyplot()
     ids = [int(r["case_id"]) for r in rows]
     t, stacks, found = load_histories(out_dir, ids)
@@ -121,6 +161,20 @@ def _numeric(rows: list[dict], key: str) -> np.ndarray:
 
 
 def metric_histograms(rows: list[dict], path: Path) -> Path | None:
+    """Histograms (passed, failed) of the criterion margins and tracking metrics.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The case rows.
+    path : pathlib.Path
+        The PNG file (its folder is created).
+
+    Returns
+    -------
+    pathlib.Path or None
+        ``path``, or None when no margin or metric has a finite value.
+    """
     plt = _pyplot()
     keys = sorted({k for r in rows for k in r if k.startswith("margin.")}) + \
         sorted({k for r in rows for k in r if k.startswith("metric.")})
@@ -159,6 +213,20 @@ def metric_histograms(rows: list[dict], path: Path) -> Path | None:
 
 
 def pass_rate_vs_parameters(rows: list[dict], path: Path) -> Path | None:
+    """Pass rate against each dispersed parameter, in equal-count bins.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The case rows.
+    path : pathlib.Path
+        The PNG file (its folder is created).
+
+    Returns
+    -------
+    pathlib.Path or None
+        ``path``, or None without rows or dispersed parameters.
+    """
     plt = _pyplot()
     keys = sorted({k for r in rows for k in r if k.startswith("param.") and not k.endswith(".noise_seed")})
     if not keys or not rows:
@@ -202,7 +270,20 @@ def pass_rate_vs_parameters(rows: list[dict], path: Path) -> Path | None:
 
 
 def plot_campaign(out_dir: str | Path, plots_dir: str | Path | None = None) -> list[Path]:
-    """Every campaign plot of a campaign folder (default into ``out_dir/plots``)."""
+    """Every campaign plot of a campaign folder (default into ``out_dir/plots``).
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The campaign folder.
+    plots_dir : str or pathlib.Path, optional
+        Where the PNG files go (default ``out_dir/plots``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     out_dir = Path(out_dir)
     rows = load_cases(out_dir)
     dest = Path(plots_dir) if plots_dir is not None else out_dir / "plots"

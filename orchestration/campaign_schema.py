@@ -311,6 +311,20 @@ def campaign_fmu_problems(sc, variables: dict[str, dict[str, tuple[str, str]]],
     declared range); a criterion's variables must be recordable (an output or an input) of the
     right type and unit; a sensor component must have the Integer ``noise_seed`` when
     ``noise_seeds`` is on.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario (nothing to check without a campaign).
+    variables : dict
+        ``variables[instance][name] = (causality, type)``.
+    ranges : dict, optional
+        ``ranges[instance][name] = (min, max)`` of Real variables (None: unbounded).
+
+    Returns
+    -------
+    list of str
+        The problems, one message each; empty if none.
     """
     camp: CampaignSpec = sc.campaign
     out: list[str] = []

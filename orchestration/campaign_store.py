@@ -30,19 +30,57 @@ VOLATILE_FIELDS = ("wall_time_s", "worker", "started_at", "finished_at")
 # ---------------------------------------------------------------------------------------
 # the campaign folder
 def case_name(case_id: int) -> str:
-    """The name of a case's files and folder (``case_0007``)."""
+    """The name of a case's files and folder (``case_0007``).
+
+    Parameters
+    ----------
+    case_id : int
+        The case number, >= 0.
+
+    Returns
+    -------
+    str
+        The name.
+    """
     return f"case_{case_id:04d}"
 
 
 def jsonable(v):
-    """``default`` of :func:`json.dumps` for numpy scalars (their Python value)."""
+    """``default`` of :func:`json.dumps` for numpy scalars (their Python value).
+
+    Parameters
+    ----------
+    v : object
+        The object json could not convert.
+
+    Returns
+    -------
+    bool or int or float
+        The Python value of a numpy scalar.
+
+    Raises
+    ------
+    TypeError
+        For any other object.
+    """
     if isinstance(v, (np.floating, np.integer, np.bool_)):
         return v.item()
     raise TypeError(f"not JSON: {type(v).__name__}")
 
 
 def json_row(row: dict) -> str:
-    """A case row as one line of strict JSON (a non-finite value is null, read back as NaN)."""
+    """A case row as one line of strict JSON (a non-finite value is null, read back as NaN).
+
+    Parameters
+    ----------
+    row : dict
+        The case row.
+
+    Returns
+    -------
+    str
+        One line of JSON (no newline).
+    """
     return jsonio.dumps(row, default=jsonable)
 
 
@@ -145,6 +183,11 @@ def _csv_cell(v) -> str:
 def table_columns(rows: Iterable[dict]) -> list[str]:
     """The columns of ``cases.csv`` for these rows.
 
+    Parameters
+    ----------
+    rows : iterable of dict
+        The case rows.
+
     Returns
     -------
     list of str
@@ -164,6 +207,11 @@ def table_columns(rows: Iterable[dict]) -> list[str]:
 
 def load_cases(out_dir: str | Path) -> list[dict]:
     """The finished rows of a campaign folder.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The campaign folder.
 
     Returns
     -------
