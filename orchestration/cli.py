@@ -101,6 +101,26 @@ def _trim_from_args(args):
 
 
 def cmd_trim(args) -> int:
+    """``hsv-cosim trim``: the truth-model trim at a condition, as a table or JSON.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options: ``mach`` or ``velocity_ft_s`` [ft/s], ``altitude_ft`` [ft], ``gamma_deg``
+        [deg], ``json``, ``rigid`` and ``multiplier`` (``(name, value)`` pairs).
+
+    Returns
+    -------
+    int
+        Exit status: 0.
+
+    Raises
+    ------
+    TrimError, OutOfDomainError
+        If the condition does not trim or is outside the envelope (``main`` reports it, exit 2).
+    SystemExit
+        With status 2 for a bad ``--multiplier`` combination.
+    """
     _, tr = _trim_from_args(args)
     d = tr.to_dict()
     if args.json:
@@ -122,6 +142,26 @@ def cmd_trim(args) -> int:
 
 
 def cmd_linearize(args) -> int:
+    """``hsv-cosim linearize``: trim, then the poles and transmission zeros, as text or JSON.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options: ``mach`` or ``velocity_ft_s`` [ft/s], ``altitude_ft`` [ft], ``gamma_deg``
+        [deg], ``json``, ``rigid`` and ``multiplier`` (``(name, value)`` pairs).
+
+    Returns
+    -------
+    int
+        Exit status: 0.
+
+    Raises
+    ------
+    TrimError, OutOfDomainError
+        If the condition does not trim or is outside the envelope (``main`` reports it, exit 2).
+    SystemExit
+        With status 2 for a bad ``--multiplier`` combination.
+    """
     # lazy: linearize loads the numba kernels of the truth model, 0.39 s (measured); only this command needs it
     from hsv_components.operating_points.linearize import linearize
     model, tr = _trim_from_args(args)
@@ -158,6 +198,19 @@ def _refuse_overwrite(args, shipped: str) -> bool:
 
 
 def cmd_envelope(args) -> int:
+    """``hsv-cosim envelope``: compute the trimmable envelope, print it, optionally write it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``json``, ``output`` (folder for ``envelope.json`` and ``envelope.png``),
+        ``write`` (the shipped table) and ``force``.
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 2 when ``--write`` lacks ``--force``.
+    """
     # lazy: the envelope loads the numba kernels of the truth model, 0.38 s (measured); only the envelope commands need it
     from hsv_components.operating_points.envelope import trim_envelope, write_envelope
     if _refuse_overwrite(args, "table hsv_components/data/envelope.json"):
@@ -180,7 +233,13 @@ def cmd_envelope(args) -> int:
 
 
 def print_envelope_table(emap) -> None:
-    """The per-Mach limits of an :class:`~hsv_components.operating_points.envelope.EnvelopeMap` (altitudes in ft)."""
+    """The per-Mach limits of an :class:`~hsv_components.operating_points.envelope.EnvelopeMap` (altitudes in ft).
+
+    Parameters
+    ----------
+    emap : EnvelopeMap
+        The map; it is compared with the shipped table when there is one.
+    """
     # lazy: the envelope loads the numba kernels of the truth model, 0.38 s (measured); only the envelope commands need it
     from hsv_components.operating_points.envelope import load_envelope
     margins = [m for m in emap.phi_margins if m > 0.0]
@@ -225,6 +284,19 @@ def print_envelope_table(emap) -> None:
 
 
 def cmd_calibrate(args) -> int:
+    """``hsv-cosim calibrate``: fit the uncertain truth-model parameters to the thesis trims.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``write``, ``force`` and ``verbose``.
+
+    Returns
+    -------
+    int
+        Exit status of :func:`orchestration.tools.calibrate.main`, or 2 when ``--write`` lacks
+        ``--force``.
+    """
     # lazy: the calibration loads the numba kernels of the truth model, 0.37 s (measured); only this command needs it
     from orchestration.tools import calibrate
     if _refuse_overwrite(args, "calibration hsv_components/data/calibration.json"):
@@ -233,6 +305,19 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_cdm_fit(args) -> int:
+    """``hsv-cosim cdm-fit``: fit the control design model to the truth model.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``write`` and ``force``.
+
+    Returns
+    -------
+    int
+        Exit status of :func:`orchestration.tools.cdm_fit.main`, or 2 when ``--write`` lacks
+        ``--force``.
+    """
     # lazy: the CDM fit loads the numba kernels of the truth model, 0.42 s (measured); only the CDM commands need it
     from orchestration.tools import cdm_fit
     if _refuse_overwrite(args, "coefficients hsv_components/data/cdm_coefficients.json"):
@@ -241,13 +326,36 @@ def cmd_cdm_fit(args) -> int:
 
 
 def cmd_cdm_validate(args) -> int:
+    """``hsv-cosim cdm-validate``: thesis Table 2.4, the CDM against the truth model.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The option ``json``.
+
+    Returns
+    -------
+    int
+        Exit status of :func:`orchestration.tools.cdm_fit.validate_main`.
+    """
     # lazy: the CDM fit loads the numba kernels of the truth model, 0.42 s (measured); only the CDM commands need it
     from orchestration.tools import cdm_fit
     return cdm_fit.validate_main(["--json"] if args.json else [])
 
 
 def cmd_model_mismatch(args) -> int:
-    """The design model against the truth model along the thesis scenario (both laws)."""
+    """The design model against the truth model along the thesis scenario (both laws).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``json`` and ``interval_s`` (sample interval [s]).
+
+    Returns
+    -------
+    int
+        Exit status: 0.
+    """
     # lazy: the reference loads the numba kernels of the truth model, 0.44 s (measured); only this command needs it
     from hsv_components.analysis import reference as ref
     out = {}
@@ -272,7 +380,18 @@ def cmd_model_mismatch(args) -> int:
 
 
 def cmd_compare_laws(args) -> int:
-    """The thesis scenario with the thesis's law and with the limit-aware law."""
+    """The thesis scenario with the thesis's law and with the limit-aware law.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``output`` (folder for the table, JSON and figure) and ``json``.
+
+    Returns
+    -------
+    int
+        Exit status: 0.
+    """
     # lazy: the law comparison loads the numba kernels of the truth model, 0.46 s (measured); only this command needs it
     from orchestration.law_comparison import compare_laws, table_lines, write_comparison
     if args.output:
@@ -289,6 +408,18 @@ def cmd_compare_laws(args) -> int:
 
 
 def cmd_report(args) -> int:
+    """``hsv-cosim report``: the truth model's standard study with plots.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The option ``output`` (folder).
+
+    Returns
+    -------
+    int
+        Exit status: 0.
+    """
     # lazy: the report loads the numba kernels of the truth model, 0.45 s (measured); only this command needs it
     from orchestration.report import run_report
     run_report(Path(args.output))
@@ -296,6 +427,19 @@ def cmd_report(args) -> int:
 
 
 def cmd_reference_thesis(args) -> int:
+    """``hsv-cosim reference-thesis``: the thesis scenario through the monolithic reference.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``output`` (folder), ``variant`` (``exact`` or ``thesis``), ``no_check``
+        (skip the second integrator) and ``law`` (``limit_aware`` or ``thesis``).
+
+    Returns
+    -------
+    int
+        Exit status: 0.
+    """
     # lazy: the reference loads the numba kernels of the truth model, 0.44 s (measured); only this command needs it
     from orchestration.reference_run import run_thesis_reference
     run_thesis_reference(Path(args.output), variant=args.variant, check=not args.no_check,
@@ -304,6 +448,18 @@ def cmd_reference_thesis(args) -> int:
 
 
 def cmd_scenarios(args) -> int:
+    """``hsv-cosim scenarios``: list the shipped scenarios, or copy them into a folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``copy`` (folder, or None to list) and ``force``.
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 2 when the copy fails.
+    """
     if args.copy:
         try:
             copied = copy_scenarios(args.copy, force=args.force)
@@ -326,10 +482,42 @@ def cmd_scenarios(args) -> int:
 
 
 def cmd_build_fmus(args) -> int:
+    """``hsv-cosim build-fmus``: build the FMUs.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``output`` (folder) and ``force``.
+
+    Returns
+    -------
+    int
+        Exit status of the FMU build.
+    """
     return build_main((["-o", args.output] if args.output else []) + (["--force"] if args.force else []))
 
 
 def cmd_run(args) -> int:
+    """``hsv-cosim run``: co-simulate a scenario with the FMUs and print the summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``scenario`` (path), ``output`` (folder), ``fmu_dir`` and ``quiet``.
+
+    Returns
+    -------
+    int
+        Exit status: 0 completed, 1 internal error (recorded), 3 stopped or a result not
+        written, 130 interrupted.
+
+    Raises
+    ------
+    ValueError
+        A set-up problem (e.g. :class:`ScenarioError`), reported by ``main`` (exit 2).
+    KeyboardInterrupt
+        Ctrl-C before the loop.
+    """
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
     try:
         run = api.run_scenario(args.scenario, Path(args.output), fmu_dir=fmu_dir, progress=not args.quiet)
@@ -369,6 +557,25 @@ def cmd_run(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    """``hsv-cosim validate``: check a scenario (schema, FMUs, initial conditions, campaign).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``scenario`` (path), ``schema_only`` and ``fmu_dir``.
+
+    Returns
+    -------
+    int
+        Exit status: 0.
+
+    Raises
+    ------
+    ScenarioError
+        Every problem found (``main`` prints them, exit 2).
+    CampaignError
+        For a campaign whose case scenario does not round-trip.
+    """
     # lazy: the composition root (fmpy, the FMU build, the envelope's numba kernels) costs 0.48 s (measured); only validate needs it here
     from orchestration.composition import validate_scenario
     fmu_dir = Path(args.fmu_dir) if args.fmu_dir else None
@@ -384,6 +591,24 @@ def cmd_validate(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
+    """``hsv-cosim export-ssp``: export a scenario as an SSP 1.0 archive.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``scenario`` (path), ``output`` (the ``.ssp`` file; default
+        ``build/ssp/<stem>.ssp``), ``step_size_s`` [s] and ``fmu_dir``.
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 2 for a bad output name or a scenario that cannot be exported.
+
+    Raises
+    ------
+    ScenarioError
+        For the scenario's problems (``main`` reports them, exit 2).
+    """
     # lazy: the SSP export (fmpy, the trims' numba kernels) costs 0.57 s (measured); only export-ssp needs it
     from orchestration.ssp import ssp_content, write_ssp
     out = Path(args.output) if args.output else Path("build") / "ssp" / (Path(args.scenario).stem + ".ssp")
@@ -411,6 +636,23 @@ def cmd_export_ssp(args) -> int:
 
 
 def cmd_plot(args) -> int:
+    """``hsv-cosim plot``: plots in the thesis's units from a run or reference folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``run_dir`` and ``output`` (default ``RUN_DIR/plots``).
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 3 when there are no rows to plot.
+
+    Raises
+    ------
+    RunFolderError
+        For a folder that is not a run folder (``main`` reports it, exit 2).
+    """
     written = plot_run(Path(args.run_dir), Path(args.output) if args.output else None)
     for path in written:
         print(path)
@@ -421,6 +663,23 @@ def cmd_plot(args) -> int:
 
 
 def cmd_compare(args) -> int:
+    """``hsv-cosim compare``: the largest deviation per common column of two run folders.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``run_a``, ``run_b`` (folders) and ``json``.
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 3 with no common column or different time ranges.
+
+    Raises
+    ------
+    RunFolderError
+        For a folder that is not a run folder (``main`` reports it, exit 2).
+    """
     a, meta_a = load_results(Path(args.run_a))
     b, meta_b = load_results(Path(args.run_b))
     rep = comparison_report(a, meta_a, b, meta_b)
@@ -456,6 +715,18 @@ def cmd_compare(args) -> int:
 
 
 def cmd_reference(args) -> int:
+    """``hsv-cosim reference``: a scenario's commands through the monolithic reference.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``scenario`` (path), ``output`` (folder) and ``method`` (integrator).
+
+    Returns
+    -------
+    int
+        Exit status: 0 completed, 3 stopped, 130 interrupted.
+    """
     res = api.run_reference(args.scenario, Path(args.output), method=args.method).record
     if res.interrupted:
         print(f"hsv-cosim reference: {res.stop_reason}; the metadata is in {res.out_dir}", file=sys.stderr)
@@ -470,6 +741,20 @@ def cmd_reference(args) -> int:
 
 
 def cmd_campaign(args) -> int:
+    """``hsv-cosim campaign``: run a scenario's robustness campaign and print the summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``scenario`` (path), ``output`` (folder, default
+        ``results/<scenario stem>``), ``workers``, ``scheduler``, ``cases``, ``restart``,
+        ``fmu_dir``, ``no_plots`` and ``quiet``.
+
+    Returns
+    -------
+    int
+        Exit status: 0 done, 2 a campaign error, 3 interrupted.
+    """
     # lazy: the campaign (the run, fmpy, scipy, the numba kernels) costs 0.58 s (measured); only this command needs it
     from orchestration.campaign import CampaignError, run_campaign
     try:
@@ -494,6 +779,23 @@ def cmd_campaign(args) -> int:
 
 
 def cmd_campaign_plot(args) -> int:
+    """``hsv-cosim campaign-plot``: the plots of a campaign folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options ``campaign_dir`` and ``output`` (default ``CAMPAIGN_DIR/plots``).
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 3 when no case has finished.
+
+    Raises
+    ------
+    RunFolderError
+        If the folder is not a campaign folder (``main`` reports it, exit 2).
+    """
     # lazy: the campaign plots (scipy through the campaign store) cost 0.12 s (measured); only this command needs it
     from orchestration.campaign_plots import plot_campaign
     folder = Path(args.campaign_dir)
@@ -689,7 +991,18 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command.  Exit status: 0 done; 2 a mistake of the user (the scenario, a model
     condition, an output folder that cannot be written, a folder that is not a run folder), one
     line per problem naming the file, the key, the value and what is allowed; 3 a run or a
-    comparison that did not reach its end (the reason is printed and recorded); 130 Ctrl-C."""
+    comparison that did not reach its end (the reason is printed and recorded); 130 Ctrl-C.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command line without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     args = build_parser().parse_args(argv)
     if isinstance(getattr(args, "scenario", None), str):  # a path, or a shipped scenario's name
         resolved = resolve_scenario(args.scenario)
