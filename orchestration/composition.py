@@ -90,6 +90,20 @@ def component_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> di
     """Each component's FMU file and model description (the built-in FMUs built if their
     sources changed; nothing is instantiated).
 
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+    source : str
+        The scenario's file name (in the error messages).
+    fmu_dir : pathlib.Path, optional
+        Folder of the FMUs (default: the project's, built when their sources changed).
+
+    Returns
+    -------
+    dict
+        Component name -> ``(FMU path, model description)``.
+
     Raises
     ------
     ScenarioError
@@ -160,6 +174,20 @@ def validate_scenario(path: str | Path, fmu_dir: Path | None = None, schema_only
     descriptions (unless ``schema_only``; the built-in FMUs are built if needed) and the plants'
     initial conditions (:func:`initial_condition_problems`).  Returns (Scenario, sha256).
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The scenario file.
+    fmu_dir : pathlib.Path, optional
+        Folder of the FMUs (default: the project's, built when their sources changed).
+    schema_only : bool, optional
+        Skip the FMU checks (the schema and the initial conditions only).
+
+    Returns
+    -------
+    tuple
+        ``(Scenario, sha256 of the file)``.
+
     Raises
     ------
     ScenarioError
@@ -216,6 +244,20 @@ def instantiate(sc: Scenario, paths: dict[str, Path]) -> Master:
 
 def build_master(sc: Scenario, source: str, fmu_dir: Path | None = None) -> Master:
     """Check the scenario against the FMUs' model descriptions, instantiate them, make the master.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+    source : str
+        The scenario's file name (in the error messages).
+    fmu_dir : pathlib.Path, optional
+        Folder of the FMUs (default: the project's, built when their sources changed).
+
+    Raises
+    ------
+    ScenarioError
+        For every problem of the scenario against the FMUs.
 
     Returns
     -------
@@ -306,6 +348,13 @@ def initial_condition_problems(sc: Scenario) -> list[str]:
 
 def check_initial_conditions(sc: Scenario, source: str) -> None:
     """Raise :class:`ScenarioError` listing :func:`initial_condition_problems`, if any.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+    source : str
+        The scenario's file name (in the error messages).
 
     Raises
     ------

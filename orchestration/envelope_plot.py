@@ -16,7 +16,20 @@ from hsv_components.units import FT
 
 
 def plot_envelope(emap, path: str | Path) -> Path:
-    """Draw :class:`~hsv_components.operating_points.envelope.EnvelopeMap` ``emap`` into ``path`` (PNG); returns it."""
+    """Draw :class:`~hsv_components.operating_points.envelope.EnvelopeMap` ``emap`` into ``path`` (PNG); returns it.
+
+    Parameters
+    ----------
+    emap : EnvelopeMap
+        The envelope map.
+    path : str or pathlib.Path
+        The PNG file.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     # lazy: matplotlib.pyplot costs 0.36 s to import (measured, -X importtime); only the plotting
     # functions need it, not the modules that import this one for its data helpers
     import matplotlib

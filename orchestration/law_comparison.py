@@ -29,7 +29,21 @@ LAWS = (("thesis_law", "thesis law (Section 4.3, sign-corrected, saturation-awar
 
 
 def law_metrics(res) -> dict[str, Any]:
-    """The comparison's metrics of one reference result (thesis units)."""
+    """The comparison's metrics of one reference result (thesis units).
+
+    Parameters
+    ----------
+    res : ReferenceResult
+        A result of ``thesis_mach_tracking`` (:func:`hsv_components.analysis.reference.simulate`).
+
+    Returns
+    -------
+    dict
+        ``completed``, ``stop_reason``, the time M 10.5 is reached [s], altitude changes [ft],
+        final errors (M; gamma [deg]), the fraction on the manifold, alpha [deg] and Q [deg/s]
+        errors, time at the phi limits [s], the non-minimum-phase start and the response to
+        the 9.5 command.
+    """
     t, m, g = res.t, res.mach, res.gamma_rad
     alpha, q = res.z[:, _S.ALPHA], res.z[:, _S.PITCH_RATE]
     h = res.z[:, _S.ALTITUDE] / FT
@@ -67,7 +81,20 @@ def law_metrics(res) -> dict[str, Any]:
 
 
 def compare_laws(output_interval_s: float = 0.5) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Run both laws; returns (metrics per law, results per law)."""
+    """Run both laws; returns (metrics per law, results per law).
+
+    Parameters
+    ----------
+    output_interval_s : float, optional
+        Output interval of the references [s].
+
+    Returns
+    -------
+    metrics : dict
+        :func:`law_metrics` per law key (``thesis_law``, ``limit_aware``).
+    results : dict
+        The :class:`ReferenceResult` per law key.
+    """
     metrics, results = {}, {}
     for key, _, limit_aware in LAWS:
         case = ref.thesis_mach_tracking("exact", output_interval_s=output_interval_s, limit_aware=limit_aware)
@@ -82,7 +109,18 @@ def _fmt(v, spec: str) -> str:
 
 
 def table_lines(metrics: dict[str, Any]) -> list[str]:
-    """The comparison as a Markdown table."""
+    """The comparison as a Markdown table.
+
+    Parameters
+    ----------
+    metrics : dict
+        The metrics per law key (:func:`compare_laws`).
+
+    Returns
+    -------
+    list of str
+        The table's lines.
+    """
     rows = [("M 10.5 reached (\\|M - M_r\\| < 0.01 from)", "mach_10p5_reached_s", ".0f", " s"),
             ("altitude change, max / min", None, None, " ft"),
             ("final M - 9.5", "final_mach_error", "+.2e", ""),
@@ -116,7 +154,20 @@ def table_lines(metrics: dict[str, Any]) -> list[str]:
 
 
 def plot_comparison(results: dict[str, Any], path: Path) -> Path:
-    """M, gamma, alpha (with the law's alpha_r), altitude, phi and delta_e of both laws."""
+    """M, gamma, alpha (with the law's alpha_r), altitude, phi and delta_e of both laws.
+
+    Parameters
+    ----------
+    results : dict
+        The :class:`ReferenceResult` per law key (both keys of ``LAWS``).
+    path : pathlib.Path
+        The PNG file.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     # lazy: matplotlib.pyplot costs 0.36 s to import (measured, -X importtime); only the plotting
     # functions need it, not the modules that import this one for its data helpers
     import matplotlib
@@ -155,7 +206,20 @@ def plot_comparison(results: dict[str, Any], path: Path) -> Path:
 
 
 def write_comparison(out_dir: Path, output_interval_s: float = 0.5) -> dict[str, Any]:
-    """Run, then write ``law_comparison.json``, ``law_comparison.md`` and ``law_comparison.png``."""
+    """Run, then write ``law_comparison.json``, ``law_comparison.md`` and ``law_comparison.png``.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The output folder (created if needed).
+    output_interval_s : float, optional
+        Output interval of the references [s].
+
+    Returns
+    -------
+    dict
+        The metrics per law (:func:`compare_laws`).
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     metrics, results = compare_laws(output_interval_s)

@@ -66,7 +66,19 @@ def limits_summary(columns: Mapping[str, np.ndarray], controllers: list[str]) ->
 
 
 def limits_lines(summary: Mapping[str, Any]) -> list[str]:
-    """One line per controller for the command line's run summary (empty: nothing bound)."""
+    """One line per controller for the command line's run summary (empty: nothing bound).
+
+    Parameters
+    ----------
+    summary : mapping
+        Controller -> ``{"active": {limit: {"duration_s": ...}}, "not_reached": [messages]}``
+        (the metadata's ``limits``).
+
+    Returns
+    -------
+    list of str
+        The lines.
+    """
     lines = []
     for c, s in summary.items():
         if s["active"]:

@@ -57,7 +57,24 @@ def _series(res):
 
 
 def time_histories(res, path: Path, t_window: tuple[float, float] | None = None, title: str = "") -> Path:
-    """All main signals against time (thesis Fig. 4.6; with ``t_window`` a zoom like Fig. 4.9)."""
+    """All main signals against time (thesis Fig. 4.6; with ``t_window`` a zoom like Fig. 4.9).
+
+    Parameters
+    ----------
+    res : RunSeries or ReferenceResult
+        The signals (``t`` [s], states, references).
+    path : pathlib.Path
+        The PNG file (its folder is created).
+    t_window : tuple of float, optional
+        ``(start, end)`` [s] of a zoom.
+    title : str, optional
+        The figure's title (default ``"closed loop"``).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     plt = _pyplot()
     t = res.t
     sel = np.ones(t.size, bool) if t_window is None else (t >= t_window[0]) & (t <= t_window[1])
@@ -87,7 +104,20 @@ def time_histories(res, path: Path, t_window: tuple[float, float] | None = None,
 def flat_shift(y: np.ndarray, ref: np.ndarray | None = None) -> float:
     """The start value to subtract from a nearly constant signal (its range below
     :data:`_FLAT_RELATIVE_SPAN` of its size: round-off, which absolute tick labels would show as
-    ``1e-11+1.0655e1``), else 0."""
+    ``1e-11+1.0655e1``), else 0.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        The signal.
+    ref : numpy.ndarray, optional
+        Its reference (its range counts as well).
+
+    Returns
+    -------
+    float
+        The first finite value of ``y``, or 0.0.
+    """
     finite = y[np.isfinite(y)]
     if finite.size < 2:
         return 0.0
@@ -112,7 +142,28 @@ def recovery_window_s(res, t0: float, window_s: float = 60.0, band_deg: float = 
     """How long after a command at ``t0`` the zoom must run to show the recovery: until the
     flight-path angle is within ``band_deg`` of its command (or, without one, of its final value
     in the window) and stays there for ``hold_s``, plus ``hold_s``; at least ``window_s``, and
-    never past the next command ``t_next`` or the end of the run."""
+    never past the next command ``t_next`` or the end of the run.
+
+    Parameters
+    ----------
+    res : RunSeries or ReferenceResult
+        The signals (``t`` [s], ``gamma_rad``, optionally ``gamma_ref``).
+    t0 : float
+        Time of the command [s].
+    window_s : float, optional
+        Shortest window [s].
+    band_deg : float, optional
+        Band around the command [deg].
+    hold_s : float, optional
+        Time it must stay in the band [s].
+    t_next : float, optional
+        Time of the next command [s].
+
+    Returns
+    -------
+    float
+        The window [s].
+    """
     t_end = float(res.t[-1]) if t_next is None else min(float(res.t[-1]), t_next)
     sel = (res.t >= t0) & (res.t <= t_end)
     if sel.sum() < 2:
@@ -126,7 +177,26 @@ def recovery_window_s(res, t0: float, window_s: float = 60.0, band_deg: float = 
 
 
 def gamma_zoom(res, path: Path, t0: float, window_s: float = 20.0, title: str = "") -> Path:
-    """The flight-path angle around a command (thesis Fig. 4.8), over ``window_s`` after it."""
+    """The flight-path angle around a command (thesis Fig. 4.8), over ``window_s`` after it.
+
+    Parameters
+    ----------
+    res : RunSeries or ReferenceResult
+        The signals (``t`` [s], ``gamma_rad``, optionally ``gamma_ref``).
+    path : pathlib.Path
+        The PNG file (its folder is created).
+    t0 : float
+        Time of the command [s] (the plot starts 1 s before).
+    window_s : float, optional
+        Window after the command [s].
+    title : str, optional
+        The figure's title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     plt = _pyplot()
     sel = (res.t >= t0 - 1.0) & (res.t <= t0 + window_s)
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -256,6 +326,23 @@ def plot_run(run_dir: Path, out_dir: Path | None = None) -> list[Path]:
     ``time_histories``: every main signal (thesis Fig. 4.6); ``first_5s``: the first five
     seconds (Fig. 4.9); ``gamma_after_commands``: the flight-path angle around each reference
     command (Fig. 4.8), 60 s each.  Written to ``out_dir`` (default ``run_dir/plots``).
+
+    Parameters
+    ----------
+    run_dir : pathlib.Path
+        The run or reference folder.
+    out_dir : pathlib.Path, optional
+        The output folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written (empty for a run without rows).
+
+    Raises
+    ------
+    RunFolderError
+        For a folder that is not a run folder.
     """
     run_dir = Path(run_dir)
     data, meta = load_results(run_dir)

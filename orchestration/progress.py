@@ -113,6 +113,21 @@ def setup_step(what: str, enabled: bool = True, stream: TextIO | None = None,
     the seconds spent compiling::
 
         loading and initializing the FMUs… compiling the model kernels (first run, cached afterwards)… 0.9 s compiling, 1.3 s in all
+
+    Parameters
+    ----------
+    what : str
+        The step, as announced.
+    enabled : bool, optional
+        False: print nothing.
+    stream : TextIO, optional
+        Where to write (default ``sys.stderr``).
+    kernels : bool, optional
+        Watch for kernel compilations during the step.
+
+    Yields
+    ------
+    None
     """
     stream = stream if stream is not None else sys.stderr
     if not enabled:

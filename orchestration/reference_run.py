@@ -17,6 +17,25 @@ from orchestration import plots
 
 def run_thesis_reference(out_dir: Path, variant: str = "exact", check: bool = True,
                          limit_aware: bool = True) -> dict:
+    """The thesis scenario through the reference: results, figures and ``reference.json`` in ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The output folder (created if needed).
+    variant : {"exact", "thesis"}, optional
+        Variant of the thesis's law.
+    check : bool, optional
+        Also integrate with scipy's DOP853 and record the agreement.
+    limit_aware : bool, optional
+        The limit-aware law (True) or the thesis's law alone.
+
+    Returns
+    -------
+    dict
+        The record written to ``reference.json`` (metrics, non-minimum-phase start, the
+        deceleration response, the integrator agreement and the Table 4.3 gains run).
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     case = ref.thesis_mach_tracking(variant=variant, limit_aware=limit_aware)
     main = ref.simulate(case)

@@ -25,6 +25,24 @@ from hsv_components.units import DEG, FT
 
 
 def run_report(out_dir: Path) -> dict:
+    """The truth model's standard study (trims, linearization, CDM validation) with its figures.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The output folder (created if needed): ``report.json``, the PNG figures and
+        ``summary.txt``.
+
+    Returns
+    -------
+    dict
+        The record written to ``report.json``.
+
+    Raises
+    ------
+    TrimError
+        If a thesis trim condition does not trim.
+    """
     # lazy: matplotlib.pyplot costs 0.36 s to import (measured, -X importtime); only the plotting
     # functions need it, not the modules that import this one for its data helpers
     import matplotlib
