@@ -57,6 +57,16 @@ class RunFolderError(ValueError):
 def prepare_output_dir(out_dir: str | Path) -> Path:
     """Create ``out_dir`` (and its parents) and check that a file can be written there.
 
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The output folder.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
+
     Raises
     ------
     OutputFolderError
@@ -78,7 +88,18 @@ def prepare_output_dir(out_dir: str | Path) -> Path:
 def check_output_dir(out_dir: str | Path) -> None:
     """:func:`prepare_output_dir` as a check: raise its :class:`OutputFolderError` if ``out_dir``
     cannot be made and written, and leave nothing behind (the folders it had to create are
-    removed again), so that a command refused later for another reason wrote nothing."""
+    removed again), so that a command refused later for another reason wrote nothing.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The output folder.
+
+    Raises
+    ------
+    OutputFolderError
+        If the folder cannot be made and written.
+    """
     out = Path(out_dir)
     missing = []
     p = out
@@ -95,7 +116,20 @@ def check_output_dir(out_dir: str | Path) -> None:
 
 def remove_stale_results(out_dir: Path, base: str) -> None:
     """Delete the result files of an earlier run in ``out_dir`` (a stale .npz would otherwise be
-    read in place of the new run's CSV)."""
+    read in place of the new run's CSV).
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The output folder.
+    base : str
+        Base name of the result files (``<base>.csv``, ``<base>.npz``).
+
+    Raises
+    ------
+    OutputFolderError
+        If a file exists and cannot be removed.
+    """
     for name in (f"{base}.csv", f"{base}.npz", "metadata.json"):
         try:
             (Path(out_dir) / name).unlink()
@@ -107,7 +141,20 @@ def remove_stale_results(out_dir: Path, base: str) -> None:
 
 
 def write_atomic(path: Path, data: bytes | str) -> None:
-    """Write ``path`` through a temporary file in the same folder and a rename (never half written)."""
+    """Write ``path`` through a temporary file in the same folder and a rename (never half written).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+    data : bytes or str
+        The content (a str is UTF-8 encoded).
+
+    Raises
+    ------
+    ResultsWriteError
+        If the file cannot be written (the temporary file is removed).
+    """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
@@ -125,6 +172,20 @@ def write_atomic(path: Path, data: bytes | str) -> None:
 
 
 def write_metadata(out_dir: Path, metadata: dict[str, Any]) -> None:
+    """Write ``metadata.json`` (strict JSON, atomically) into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The run folder.
+    metadata : dict
+        The record.
+
+    Raises
+    ------
+    ResultsWriteError
+        If the file cannot be written.
+    """
     write_atomic(Path(out_dir) / "metadata.json", jsonio.dumps(metadata, indent=2, default=_jsonable))
 
 
@@ -290,6 +351,18 @@ def load_results(run_dir: Path) -> tuple[dict[str, np.ndarray], dict]:
     A folder whose run was killed has the metadata of its start (``completed`` false, the stop
     reason :data:`NO_STOP_REASON_YET`) and its CSV up to the last flushed row.
 
+    Parameters
+    ----------
+    run_dir : pathlib.Path
+        The run or reference folder.
+
+    Returns
+    -------
+    columns : dict of str to numpy.ndarray
+        ``time_s`` [s] and each recorded variable (SI).
+    metadata : dict
+        The contents of ``metadata.json``.
+
     Raises
     ------
     RunFolderError
@@ -322,12 +395,35 @@ TIME_TOL_S = 1e-9
 
 
 def time_range(a: dict[str, np.ndarray]) -> tuple[float, float] | None:
+    """The first and last time of a run's columns [s], or None without rows.
+
+    Parameters
+    ----------
+    a : dict of str to numpy.ndarray
+        The run's columns (``time_s`` [s]).
+
+    Returns
+    -------
+    tuple of float or None
+        ``(first, last)`` [s].
+    """
     t = a["time_s"]
     return (float(t[0]), float(t[-1])) if t.size else None
 
 
 def common_range(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> tuple[float, float] | None:
-    """The time range both runs cover, or None."""
+    """The time range both runs cover, or None.
+
+    Parameters
+    ----------
+    a, b : dict of str to numpy.ndarray
+        The two runs' columns (``time_s`` [s] and the variables).
+
+    Returns
+    -------
+    tuple of float or None
+        ``(start, end)`` [s].
+    """
     ra, rb = time_range(a), time_range(b)
     if ra is None or rb is None:
         return None
@@ -336,6 +432,18 @@ def common_range(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> tuple[fl
 
 
 def ranges_differ(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> bool:
+    """Whether the two runs' time ranges differ (beyond ``TIME_TOL_S`` at either end).
+
+    Parameters
+    ----------
+    a, b : dict of str to numpy.ndarray
+        The two runs' columns (``time_s`` [s] and the variables).
+
+    Returns
+    -------
+    bool
+        True if they differ (or only one run has rows).
+    """
     ra, rb = time_range(a), time_range(b)
     if ra is None or rb is None:
         return ra != rb
@@ -348,6 +456,16 @@ def compare_runs(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str
     Only ``a``'s times inside the common time range count (no extrapolation: a run that stopped
     early is compared where it has values; :func:`ranges_differ` says whether the ranges
     differ, :func:`common_range` what was compared); a column with no such time is left out.
+
+    Parameters
+    ----------
+    a, b : dict of str to numpy.ndarray
+        The two runs' columns (``time_s`` [s] and the variables).
+
+    Returns
+    -------
+    dict of str to float
+        Column -> largest absolute difference (in the column's SI unit).
     """
     out = {}
     ta, tb = a["time_s"], b["time_s"]
@@ -366,7 +484,19 @@ def compare_runs(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str
 def comparison_table(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> list[dict]:
     """:func:`compare_runs` with, per column, where the largest difference is and its size in
     the thesis's units (deg for ``_rad``, deg/s for ``_rad_s``, ft for ``_m``, ft/s for ``_m_s``),
-    sorted by column name."""
+    sorted by column name.
+
+    Parameters
+    ----------
+    a, b : dict of str to numpy.ndarray
+        The two runs' columns (``time_s`` [s] and the variables).
+
+    Returns
+    -------
+    list of dict
+        ``column``, ``max_abs_diff`` (SI), ``at_time_s`` [s], ``max_abs_diff_thesis_units`` and
+        ``thesis_unit`` (empty for a column kept in SI).
+    """
     scale = (("_rad_s", DEG, "deg/s"), ("_rad", DEG, "deg"), ("_m_s", FT, "ft/s"), ("_m", FT, "ft"))
     ta, tb = a["time_s"], b["time_s"]
     rows = []
@@ -390,7 +520,25 @@ def comparison_table(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> list
 
 def comparison_report(a: dict[str, np.ndarray], meta_a: dict, b: dict[str, np.ndarray], meta_b: dict) -> dict:
     """Everything ``hsv-cosim compare`` says: the columns' deviations on the common time range,
-    the two ranges, whether they differ, the runs' stop reasons, the columns of only one run."""
+    the two ranges, whether they differ, the runs' stop reasons, the columns of only one run.
+
+    Parameters
+    ----------
+    a : dict of str to numpy.ndarray
+        The first run's columns.
+    meta_a : dict
+        Its metadata.
+    b : dict of str to numpy.ndarray
+        The second run's columns.
+    meta_b : dict
+        Its metadata.
+
+    Returns
+    -------
+    dict
+        ``time_range_s``, ``ranges_differ``, ``completed``, ``stop_reason``, ``only_in_a``,
+        ``only_in_b`` and ``columns`` (:func:`comparison_table`).
+    """
     ra, rb, rc = time_range(a), time_range(b), common_range(a, b)
     return {
         "time_range_s": {"a": list(ra) if ra else None, "b": list(rb) if rb else None,

@@ -195,6 +195,17 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
     (``completed`` false, no stop reason yet: what a run killed with ``kill -9`` leaves) and
     rewritten when the run ends, however it ends.
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The scenario file.
+    out_dir : str or pathlib.Path
+        The output folder (created if needed).
+    fmu_dir : pathlib.Path, optional
+        Folder of the FMUs (default: the project's, built when their sources changed).
+    progress : bool, optional
+        Print the set-up steps and a progress bar.
+
     Returns
     -------
     RunResult

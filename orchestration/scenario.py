@@ -454,6 +454,18 @@ def _format_pydantic(err: ValidationError) -> list[str]:
 def load_scenario(path: str | Path) -> tuple[Scenario, str]:
     """Parse and validate a scenario file; returns it and the SHA-256 of its bytes.
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``.toml`` file.
+
+    Returns
+    -------
+    scenario : Scenario
+        The validated scenario.
+    sha256 : str
+        Hexadecimal SHA-256 of the file's bytes.
+
     Raises
     ------
     ScenarioError
@@ -500,7 +512,18 @@ class VarInfo(NamedTuple):
 
 
 def variable_table(md) -> dict[str, VarInfo]:
-    """``name -> VarInfo`` of an FMU's model description (fmpy's ``read_model_description``)."""
+    """``name -> VarInfo`` of an FMU's model description (fmpy's ``read_model_description``).
+
+    Parameters
+    ----------
+    md : fmpy.model_description.ModelDescription
+        The model description.
+
+    Returns
+    -------
+    dict of str to VarInfo
+        Causality, type, variability, feed-through (outputs) and the Real bounds per variable.
+    """
     has_inputs = any(v.causality == "input" for v in md.modelVariables)
     feed = {}
     for unknown in md.outputs:
@@ -548,6 +571,15 @@ def check_against_fmus(sc: Scenario, variables: dict[str, dict[str, tuple]], sou
     """Check the scenario against the FMUs' variables: ``variables[instance][name]`` is a
     :class:`VarInfo` (:func:`variable_table`) or a ``(causality, type)`` pair (then
     variabilities and output dependencies are not checked).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+    variables : dict
+        ``variables[instance][name]``: a :class:`VarInfo` or a ``(causality, type)`` pair.
+    source : str
+        The scenario's file name (in the messages).
 
     Raises
     ------

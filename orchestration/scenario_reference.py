@@ -49,6 +49,13 @@ def reference_setup(sc: Scenario, source: str):
     ``internal_step_max_s`` is the plant FMU's numerics and has no counterpart.  Anything else
     it cannot follow is refused.
 
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+    source : str
+        The scenario's file name (in the messages).
+
     Returns
     -------
     (ReferenceCase, ImcController, names)
@@ -185,7 +192,31 @@ def run_reference(path: str | Path, out_dir: str | Path, method: str = "dopri54"
     The output folder is checked before the reference runs; the metadata is written when it
     starts and when it ends.  The reference returns its rows only when it ends (a model error
     ends it with the rows computed before; a Ctrl-C keeps nothing of it: ``interrupted``, with
-    the reason in the metadata); any other exception is recorded and raised."""
+    the reason in the metadata); any other exception is recorded and raised.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The scenario file.
+    out_dir : str or pathlib.Path
+        The output folder (created if needed).
+    method : str, optional
+        The integrator.
+
+    Returns
+    -------
+    RunResult
+        The folder, whether it completed, the stop reason, the statistics and the metadata.
+
+    Raises
+    ------
+    ScenarioError
+        For the scenario's problems or a setting the reference cannot reproduce.
+    OutputFolderError
+        If the output folder cannot be written.
+    Exception
+        An error of the reference's integration, recorded in the metadata first.
+    """
     sc, digest = load_scenario(path)
     case, controller, names = reference_setup(sc, str(path))
     out = prepare_output_dir(out_dir)

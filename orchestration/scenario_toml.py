@@ -82,6 +82,11 @@ def document_to_toml(d: dict, comment: str) -> str:
 def scenario_to_toml(sc: Scenario) -> str:
     """A scenario file for ``sc``.
 
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+
     Returns
     -------
     str

@@ -40,7 +40,18 @@ def si_parameter_name(name: str) -> tuple[str, float]:
 
 
 def unit_suffix(name: str) -> str:
-    """The SI unit suffix of a variable name ('' for a dimensionless one)."""
+    """The SI unit suffix of a variable name ('' for a dimensionless one).
+
+    Parameters
+    ----------
+    name : str
+        The variable name (e.g. ``plant.altitude_m``).
+
+    Returns
+    -------
+    str
+        The suffix (of :data:`UNIT_SUFFIXES`, e.g. ``"_m"``), or ``""``.
+    """
     for s in UNIT_SUFFIXES:
         if name.endswith(s):
             return s

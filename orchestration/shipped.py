@@ -32,7 +32,18 @@ def shipped_scenarios() -> dict[str, Path]:
 
 
 def describe(path: Path) -> str:
-    """The scenario's ``description`` (or its first comment line), for the listing."""
+    """The scenario's ``description`` (or its first comment line), for the listing.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The scenario file.
+
+    Returns
+    -------
+    str
+        The description, or ``""``.
+    """
     try:
         data = tomllib.loads(path.read_text())
         text = data.get("scenario", {}).get("description") or data.get("campaign", {}).get("description")
@@ -49,7 +60,18 @@ def describe(path: Path) -> str:
 def resolve_scenario(arg: str | Path) -> Path:
     """``arg`` as a path if it names a file, else the shipped scenario of that name (with or
     without ``.toml``); a path that does not exist and is no shipped name is returned as it
-    is, for the loader to report."""
+    is, for the loader to report.
+
+    Parameters
+    ----------
+    arg : str or pathlib.Path
+        A path or a shipped scenario's name.
+
+    Returns
+    -------
+    pathlib.Path
+        The path.
+    """
     path = Path(arg)
     if path.exists():
         return path
@@ -69,12 +91,35 @@ def unknown_scenario_problem() -> str:
 
 
 def unknown_scenario_hint(arg: str | Path) -> str:
-    """The sentence for a scenario argument that is neither a file nor a shipped name."""
+    """The sentence for a scenario argument that is neither a file nor a shipped name.
+
+    Parameters
+    ----------
+    arg : str or pathlib.Path
+        The argument as given.
+
+    Returns
+    -------
+    str
+        The sentence, listing the shipped scenarios.
+    """
     return f"{arg}: {unknown_scenario_problem()}"
 
 
 def copy_scenarios(dest: str | Path, force: bool = False) -> list[Path]:
     """Copy every shipped scenario into ``dest``; an existing file is kept unless ``force``.
+
+    Parameters
+    ----------
+    dest : str or pathlib.Path
+        The folder (created if needed).
+    force : bool, optional
+        Overwrite existing files.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
 
     Raises
     ------

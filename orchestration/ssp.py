@@ -199,7 +199,29 @@ def _plant_trim(kind: str, values: dict[str, Any]) -> tuple[float, float, str]:
 
 def ssp_content(scenario_path: str | Path, fmu_dir: str | Path | None = None,
                 step_size_s: float = 0.01) -> SspContent:
-    """Everything :func:`export_ssp` writes, without writing it (see the module docstring)."""
+    """Everything :func:`export_ssp` writes, without writing it (see the module docstring).
+
+    Parameters
+    ----------
+    scenario_path : str or pathlib.Path
+        The scenario file.
+    fmu_dir : str or pathlib.Path, optional
+        Folder of the FMUs (default: the project's, built when needed).
+    step_size_s : float, optional
+        The fixed step of the exported algorithm [s], a whole number of nanoseconds.
+
+    Returns
+    -------
+    SspContent
+        The SSD text, the FMUs to pack, the initial links and the events not exported.
+
+    Raises
+    ------
+    ScenarioError
+        For the scenario's problems, against the FMUs too.
+    ValueError
+        For a step that is not a finite positive whole number of nanoseconds.
+    """
     source = str(scenario_path)
     sc, digest = load_scenario(scenario_path)
     _check_step(step_size_s)
@@ -339,7 +361,20 @@ def ssp_content(scenario_path: str | Path, fmu_dir: str | Path | None = None,
 
 
 def write_ssp(content: SspContent, out_path: str | Path) -> Path:
-    """Write an :class:`SspContent` as an ``.ssp`` zip (atomically: a partial file never stays)."""
+    """Write an :class:`SspContent` as an ``.ssp`` zip (atomically: a partial file never stays).
+
+    Parameters
+    ----------
+    content : SspContent
+        What to write.
+    out_path : str or pathlib.Path
+        The ``.ssp`` file (its folder is created).
+
+    Returns
+    -------
+    pathlib.Path
+        The file.
+    """
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_name(out.name + ".partial")

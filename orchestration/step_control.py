@@ -27,11 +27,34 @@ TICK_S = 1e-9
 
 
 def to_ticks(t_s: float) -> int:
-    """Seconds to ticks (rounded to the nearest tick)."""
+    """Seconds to ticks (rounded to the nearest tick).
+
+    Parameters
+    ----------
+    t_s : float
+        Time [s].
+
+    Returns
+    -------
+    int
+        Ticks of ``TICK_S`` (1 ns).
+    """
     return int(round(t_s / TICK_S))
 
 
 def to_seconds(ticks: int) -> float:
+    """Ticks to seconds.
+
+    Parameters
+    ----------
+    ticks : int
+        Ticks of ``TICK_S`` (1 ns).
+
+    Returns
+    -------
+    float
+        Time [s].
+    """
     return ticks * TICK_S
 
 
@@ -106,6 +129,27 @@ def weighted_rms(errors, values, rtol, atol) -> float:
 
     ``rtol`` and ``atol`` are either one number for every signal or one per signal (sequences
     as long as ``errors``; per-variable tolerances of the scenario's ``[master.tolerances]``).
+
+    Parameters
+    ----------
+    errors : sequence of float
+        Error estimates of the monitored signals.
+    values : sequence of float
+        The signals' values (same length).
+    rtol : float or sequence of float
+        Relative tolerance(s).
+    atol : float or sequence of float
+        Absolute tolerance(s), in the signals' units.
+
+    Returns
+    -------
+    float
+        The norm (inf where a weight is 0 and the error is not).
+
+    Raises
+    ------
+    ValueError
+        If a tolerance sequence's length differs from that of ``errors``.
     """
     scalar_r, scalar_a = isinstance(rtol, (int, float)), isinstance(atol, (int, float))
     if not (scalar_r and scalar_a):
@@ -127,7 +171,22 @@ def weighted_rms(errors, values, rtol, atol) -> float:
 
 def next_stop(t_ticks: int, h_ticks: int, stops: list[int]) -> int:
     """The end of a step of ``h_ticks`` from ``t_ticks`` clipped to the next stop point (events,
-    output points, stop time) after ``t_ticks``; ``stops`` sorted ascending."""
+    output points, stop time) after ``t_ticks``; ``stops`` sorted ascending.
+
+    Parameters
+    ----------
+    t_ticks : int
+        Start of the step [ticks].
+    h_ticks : int
+        Step [ticks].
+    stops : list of int
+        Stop points [ticks], ascending.
+
+    Returns
+    -------
+    int
+        End of the step [ticks].
+    """
     end = t_ticks + h_ticks
     k = bisect_right(stops, t_ticks)  # the first stop after t_ticks
     return min(end, stops[k]) if k < len(stops) else end
@@ -158,7 +217,20 @@ def default_monitored(connections, feeds_through) -> list[str]:
     signals make reaches the states they drive, where the norm sees it.  If no source
     qualifies, the sources that do not feed through are monitored, else every source (the
     zero-dynamics loop: the controller feeds the plant directly).  The result is sorted (the
-    order of the terms of the norm)."""
+    order of the terms of the norm).
+
+    Parameters
+    ----------
+    connections : iterable of tuple of str
+        ``(source, target)`` pairs.
+    feeds_through : callable
+        ``feeds_through(source) -> bool``.
+
+    Returns
+    -------
+    list of str
+        The monitored sources, sorted.
+    """
     conns = list(connections)
     sources = sorted({s for s, _ in conns})
     states = [s for s in sources if not feeds_through(s)]

@@ -25,7 +25,18 @@ def _fmt(x: float) -> str:
 
 
 def thesis_units(message: str) -> str:
-    """``message`` with each ``name_<SI suffix>=value`` (and its allowed range) in thesis units."""
+    """``message`` with each ``name_<SI suffix>=value`` (and its allowed range) in thesis units.
+
+    Parameters
+    ----------
+    message : str
+        The message (e.g. of an :class:`~hsv_components.errors.OutOfDomainError`).
+
+    Returns
+    -------
+    str
+        The message with each SI quantity also in thesis units (SI kept in brackets).
+    """
     def repl(m: re.Match) -> str:
         base, suffix, value = m.group(1), m.group(2), float(m.group(3))
         rule = next(r for r in _RULES if r[0] == suffix)

@@ -18,7 +18,18 @@ def _stderr(line: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the calibration; returns the exit code."""
+    """Run the calibration; returns the exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The options ``--write``, ``--max-nfev``, ``--verbose`` (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0.
+    """
     ap = argparse.ArgumentParser(prog="hsv-cosim calibrate",
                                  description="fit the uncertain truth-model parameters to the thesis trims")
     ap.add_argument("--write", action="store_true", help=f"store the result in hsv_components/data/{CALIBRATION_FILE}")

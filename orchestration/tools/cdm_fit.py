@@ -14,7 +14,13 @@ from hsv_components.design_model.cdm_fit import DEFAULT_SAMPLES, cdm_path, fit_t
 
 
 def print_table(res: dict) -> None:
-    """Print a :func:`~hsv_components.design_model.cdm_fit.validate` record as thesis Table 2.4."""
+    """Print a :func:`~hsv_components.design_model.cdm_fit.validate` record as thesis Table 2.4.
+
+    Parameters
+    ----------
+    res : dict
+        The validation record.
+    """
     print(f"Table 2.4 (thesis): average state derivatives at {res['n_trims']} truth-model trims")
     rng = res.get("sampled_altitude_range")
     if rng is not None:
@@ -30,7 +36,18 @@ def print_table(res: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``cdm-fit``: fit the CDM; returns the exit code."""
+    """``cdm-fit``: fit the CDM; returns the exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The options ``--write``, ``--samples`` (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0.
+    """
     ap = argparse.ArgumentParser(prog="hsv-cosim cdm-fit")
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--samples", type=int, default=DEFAULT_SAMPLES)
@@ -48,7 +65,18 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def validate_main(argv: list[str] | None = None) -> int:
-    """``cdm-validate``: thesis Table 2.4 of the fitted CDM; returns the exit code."""
+    """``cdm-validate``: thesis Table 2.4 of the fitted CDM; returns the exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The options ``--json`` (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0.
+    """
     ap = argparse.ArgumentParser(prog="hsv-cosim cdm-validate")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)

@@ -15,7 +15,18 @@ from hsv_components.operating_points.engine_limits import (CHOKING_LIMIT_FILE, D
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the fit; returns the exit code."""
+    """Run the fit; returns the exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The options ``--write``, ``--samples``, ``--seed``, ``--margin`` (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0.
+    """
     ap = argparse.ArgumentParser(prog="python -m orchestration.tools.choking_limit",
                                  description="fit the thermal-choking boundary to the truth model")
     ap.add_argument("--write", action="store_true", help=f"write hsv_components/data/{CHOKING_LIMIT_FILE}")
