@@ -285,6 +285,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, workers: int | None =
     cases : run the first ``cases`` cases of the plan instead of ``campaign.cases``.
     restart : delete the campaign's files in ``out_dir`` and start over.
     fmu_dir : where the FMUs are built and cached.
+    progress : print the set-up steps and a progress bar.
     plots : write the plots when every case is done.
     max_new_cases : stop after this many new cases (as an interruption; for tests and trials).
 

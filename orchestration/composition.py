@@ -306,7 +306,18 @@ def initial_condition_problems(sc: Scenario) -> list[str]:
     ``flexible`` and dispersion multipliers, as the plant FMU trims); a condition without a trim
     is reported with the binding limit and the highest trimmable altitude at that Mach
     (:func:`hsv_components.operating_points.envelope.explain_untrimmable`).  Parameters of a wrong type are left
-    to the check against the FMU (nothing is coerced here either)."""
+    to the check against the FMU (nothing is coerced here either).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+
+    Returns
+    -------
+    list of str
+        One message per plant start without a trim; empty if none.
+    """
     def number(v) -> bool:
         return isinstance(v, (int, float)) and not isinstance(v, bool)
 

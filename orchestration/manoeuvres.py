@@ -86,6 +86,21 @@ def response_metrics(columns: Mapping[str, np.ndarray], events, plant: str = "pl
     events : sequence of scenario events
         The scenario's ``[[events]]`` (their ``set`` actions on ``<controller>.mach_ref`` and
         ``<controller>.gamma_ref_rad`` are the commands).
+    plant : str, optional
+        Instance name of the plant (the columns' prefix).
+    controller : str, optional
+        Instance name of the controller (the events' prefix).
+
+    Returns
+    -------
+    ResponseMetrics
+        The last gamma and Mach commands with their settling times [s] (None if not
+        settled), overshoots and final errors (gamma in deg), and the alpha extrema [deg].
+
+    Raises
+    ------
+    ValueError
+        If a needed column was not recorded or the run has no rows.
     """
     need = [f"{plant}.{n}" for n in ("mach", "flight_path_angle_rad", "alpha_rad", "altitude_m")]
     missing = [c for c in need if c not in columns]

@@ -115,6 +115,15 @@ def solve_trim_offset(law: ImcController, mach: float, gamma: float, alpha: floa
         The law as designed (its limits are the actuator travel of Table 2.1).
     mach, gamma, alpha, q, altitude_m, eta : the trim state as the controller measures it.
     trim_elevator_rad, trim_fuel_air_ratio : the plant's trim inputs.
+    tol : float, optional
+        Largest residual of the commands (elevator [rad], fuel-air ratio [-]) accepted.
+    max_iterations : int, optional
+        Largest number of fixed-point iterations.
+
+    Returns
+    -------
+    TrimOffsetImc
+        The law with its offset (reset).
 
     Raises
     ------

@@ -140,7 +140,11 @@ def skin_friction_stress(mach_edge: float, pressure_edge_Pa: float, temperature_
     wall_temperature_K : float
         Wall temperature [K].
 
-    Returns 0 on a face in vacuum (``pressure_edge_Pa == 0``, see :func:`turn_flow`).
+    Returns
+    -------
+    float
+        The stress tau [Pa]; 0 on a face in vacuum (``pressure_edge_Pa == 0``, see
+        :func:`turn_flow`).
     """
     if pressure_edge_Pa <= 0.0:
         return 0.0

@@ -130,12 +130,21 @@ def closed_loop_jacobian(controller: ImcController, cdm: CdmModel | None, trim_s
     Parameters
     ----------
     controller : ImcController
+        The controller (a copy is linearized; its warm start is not changed).
     cdm : CdmModel or None
         The plant (None: the controller's CDM).
     trim_state : CdmTrim or array (11,)
         Linearization point; with an array the actuators start at the controller's command.
     mach_ref : float, optional
         Default: the trim Mach number.
+    gamma_ref : float, optional
+        Flight-path angle reference [rad].
+    actuators : bool, optional
+        Include the two first-order actuators in the state (True, default).
+    elevator_bandwidth_rad_s : float, optional
+        Bandwidth of the elevator's lag [rad/s].
+    phi_bandwidth_rad_s : float, optional
+        Bandwidth of the fuel-air ratio's lag [rad/s].
     include_altitude : bool
         False (default): the altitude row and column are removed (h frozen, as in thesis
         Eq. 4.1); True keeps them (gamma = 0 is regulated but h is not: a zero eigenvalue).
