@@ -189,7 +189,23 @@ class VehicleParameters:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "VehicleParameters":
-        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError`` naming them."""
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError`` naming them.
+
+        Parameters
+        ----------
+        data : dict
+            Field name -> value, as :meth:`to_dict` writes them (lists become tuples).
+
+        Returns
+        -------
+        VehicleParameters
+            The record.
+
+        Raises
+        ------
+        ValueError
+            For unknown keys, or values the record's checks refuse.
+        """
         known = {f.name: f for f in fields(cls)}
         unknown = sorted(set(data) - set(known))
         if unknown:

@@ -89,7 +89,20 @@ class ModalModel:
     modal_mass_kg_m: tuple[float, float, float]
 
     def shape(self, mode: int, x_m: np.ndarray | float) -> np.ndarray:
-        """phi_mode(x) [-]: +1 at the nose, ``aft_amplitude`` at the tail, 0 at the c.g."""
+        """phi_mode(x) [-]: +1 at the nose, ``aft_amplitude`` at the tail, 0 at the c.g.
+
+        Parameters
+        ----------
+        mode : int
+            Mode index (0, 1 or 2).
+        x_m : float or numpy.ndarray
+            Body-axis station x [m] from the nose, in [0, length_m].
+
+        Returns
+        -------
+        numpy.ndarray
+            phi_mode(x) [-], the shape of ``x_m``.
+        """
         x = np.asarray(x_m, dtype=float)
         lf = self.cg_x_m
         la = self.length_m - self.cg_x_m
@@ -99,7 +112,20 @@ class ModalModel:
         return np.where(x <= lf, fore, aft)
 
     def slope(self, mode: int, x_m: np.ndarray | float) -> np.ndarray:
-        """d phi_mode / dx [1/m]."""
+        """d phi_mode / dx [1/m].
+
+        Parameters
+        ----------
+        mode : int
+            Mode index (0, 1 or 2).
+        x_m : float or numpy.ndarray
+            Body-axis station x [m] from the nose, in [0, length_m].
+
+        Returns
+        -------
+        numpy.ndarray
+            d phi_mode / dx [1/m], the shape of ``x_m``.
+        """
         x = np.asarray(x_m, dtype=float)
         lf = self.cg_x_m
         la = self.length_m - self.cg_x_m
@@ -110,7 +136,27 @@ class ModalModel:
 
     def mean_shape(self, mode: int, x0_m: float, x1_m: float, n: int = 64) -> float:
         """Mean of phi over [x0, x1] (Gauss--Legendre, exact to round-off for these smooth shapes
-        on each side of the c.g.; the interval is split at the c.g.)."""
+        on each side of the c.g.; the interval is split at the c.g.).
+
+        Parameters
+        ----------
+        mode : int
+            Mode index (0, 1 or 2).
+        x0_m, x1_m : float
+            The interval [m], x0 < x1.
+        n : int, optional
+            Gauss--Legendre nodes per piece.
+
+        Returns
+        -------
+        float
+            The mean of phi over [x0, x1] [-].
+
+        Raises
+        ------
+        ValueError
+            If x1 <= x0.
+        """
         if x1_m <= x0_m:
             raise ValueError(f"mean_shape: need x0 < x1, got {x0_m}, {x1_m}")
         total = 0.0
@@ -124,7 +170,22 @@ class ModalModel:
         return total / (x1_m - x0_m)
 
     def cumulative_table(self, mode: int, n: int = 401) -> tuple[np.ndarray, np.ndarray]:
-        """(x, integral_0^x phi dx) on n equispaced points, for interpolated partial integrals."""
+        """(x, integral_0^x phi dx) on n equispaced points, for interpolated partial integrals.
+
+        Parameters
+        ----------
+        mode : int
+            Mode index (0, 1 or 2).
+        n : int, optional
+            Number of points from 0 to ``length_m``.
+
+        Returns
+        -------
+        x : numpy.ndarray
+            Stations [m], shape (n,).
+        cum : numpy.ndarray
+            Integral of phi from 0 to x [m] (trapezoidal rule), shape (n,).
+        """
         x = np.linspace(0.0, self.length_m, n)
         phi = self.shape(mode, x)
         cum = np.concatenate(([0.0], np.cumsum(0.5 * (phi[1:] + phi[:-1]) * np.diff(x))))

@@ -63,7 +63,18 @@ class TruthModelLoads:
     @classmethod
     def from_kernel(cls, r) -> "TruthModelLoads":
         """The record of the kernel's :class:`KernelLoads` (or of its values in the order of
-        :data:`LOAD_FIELDS`); the fields are matched by name (:func:`_modal_slice`)."""
+        :data:`LOAD_FIELDS`); the fields are matched by name (:func:`_modal_slice`).
+
+        Parameters
+        ----------
+        r : KernelLoads or sequence of float
+            The kernel's loads, in the order of :data:`LOAD_FIELDS`.
+
+        Returns
+        -------
+        TruthModelLoads
+            The record (the three modal forces as one tuple).
+        """
         return cls(*r[:_MODAL_SLICE.start], r[_MODAL_SLICE], *r[_MODAL_SLICE.stop:])
 
 

@@ -190,7 +190,24 @@ class TruthModel:
         return self._atmosphere(altitude_m)
     def check_state(self, velocity_m_s: float, alpha_rad: float, altitude_m: float,
                     speed_of_sound_m_s: float) -> None:
-        """Raise :class:`EnvelopeError` if (M, h, alpha) is outside thesis Table 2.2."""
+        """Raise :class:`EnvelopeError` if (M, h, alpha) is outside thesis Table 2.2.
+
+        Parameters
+        ----------
+        velocity_m_s : float
+            Airspeed [m/s].
+        alpha_rad : float
+            Angle of attack [rad].
+        altitude_m : float
+            Geometric altitude [m].
+        speed_of_sound_m_s : float
+            Speed of sound at ``altitude_m`` [m/s] (gives M).
+
+        Raises
+        ------
+        EnvelopeError
+            For Mach, altitude or alpha outside thesis Table 2.2.
+        """
         p = self.params
         mach = velocity_m_s / speed_of_sound_m_s
         for code, value, (lo, hi) in ((ERR_MACH, mach, p.mach_range),
@@ -200,7 +217,20 @@ class TruthModel:
                 domain_error(code, value, lo, hi)
 
     def check_input(self, elevator_rad: float, fuel_air_ratio: float) -> None:
-        """Raise :class:`InputLimitError` if an input is outside thesis Table 2.1 (never clipped)."""
+        """Raise :class:`InputLimitError` if an input is outside thesis Table 2.1 (never clipped).
+
+        Parameters
+        ----------
+        elevator_rad : float
+            Elevator deflection [rad].
+        fuel_air_ratio : float
+            Fuel-air ratio [-].
+
+        Raises
+        ------
+        InputLimitError
+            For an input outside thesis Table 2.1 (beyond the input tolerance).
+        """
         p = self.params
         tol = INPUT_LIMIT_TOLERANCE
         for code, value, (lo, hi) in ((ERR_ELEVATOR, elevator_rad, p.elevator_range_rad),
@@ -221,7 +251,27 @@ class TruthModel:
         return truth_model_loads(self._c, self._cum, v, alpha, h, de, phi, e1, e2, e3)
 
     def loads(self, x, u) -> TruthModelLoads:
-        """All forces and diagnostics at state ``x`` and input ``u`` (see :class:`TruthModelLoads`)."""
+        """All forces and diagnostics at state ``x`` and input ``u`` (see :class:`TruthModelLoads`).
+
+        Parameters
+        ----------
+        x : array_like
+            State, shape (11,), in the order of :data:`~hsv_components.state.STATE_NAMES` (SI).
+        u : array_like
+            Input, shape (2,): elevator [rad], fuel-air ratio [-].
+
+        Returns
+        -------
+        TruthModelLoads
+            Thrust, lift, drag [N/m], pitch moment [N m/m], modal forces [m/s^2] and the
+            diagnostics.
+
+        Raises
+        ------
+        EnvelopeError, InputLimitError, OutOfDomainError
+            Where the state or the input leaves the envelope, the input limits or a flow regime
+            (when the model checks them), with the quantity named.
+        """
         r = self._evaluate(float(x[_S.VELOCITY]), float(x[_S.ALPHA]), float(x[_S.ALTITUDE]),
                            float(u[_I.ELEVATOR]), float(u[_I.FUEL_AIR_RATIO]),
                            float(x[_S.ETA1]), float(x[_S.ETA2]), float(x[_S.ETA3]))
@@ -276,6 +326,23 @@ class TruthModel:
         ``"tsit54"``, Tsitouras 5(4), :func:`~hsv_components.integrators.tsit54_advance`; absolute
         tolerance rtol x :data:`~hsv_components.integrators.ADAPTIVE_STATE_SCALE`), landing exactly on ``h_s``.
 
+        Parameters
+        ----------
+        x : array_like
+            State, shape (11,), in the order of :data:`~hsv_components.state.STATE_NAMES` (SI).
+        u : array_like
+            Input, shape (2,): elevator [rad], fuel-air ratio [-].
+        h_s : float
+            Interval [s], finite and > 0.
+        rtol : float, optional
+            Relative tolerance, in (0, 1).
+        h_try_s : float, optional
+            First step to try [s] (<= 0: chosen by the integrator).
+        h_max_s : float, optional
+            Largest step [s].
+        pair : str, optional
+            The embedded pair, a key of :data:`~hsv_components.integrators.PAIRS`.
+
         Returns
         -------
         (state, h_next_s, (accepted, rejected, evaluations))
@@ -313,6 +380,30 @@ class TruthModel:
 
         Raises the model's named error if any internal step leaves the envelope, the input
         limits or a flow regime; ``x`` is not modified.
+
+        Parameters
+        ----------
+        x : array_like
+            State, shape (11,), in the order of :data:`~hsv_components.state.STATE_NAMES` (SI).
+        u : array_like
+            Input, shape (2,): elevator [rad], fuel-air ratio [-].
+        h_s : float
+            Interval [s], finite and > 0.
+        h_max_s : float, optional
+            Largest RK4 step [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The state after ``h_s``, shape (11,).
+
+        Raises
+        ------
+        ValueError
+            If ``h_s`` is not a finite number > 0.
+        EnvelopeError, InputLimitError, OutOfDomainError
+            Where the state or the input leaves the envelope, the input limits or a flow regime
+            (when the model checks them), with the quantity named.
         """
         if not (h_s > 0.0 and math.isfinite(h_s)):
             raise ValueError(f"advance: h_s={h_s!r} must be a finite number > 0")
