@@ -47,11 +47,32 @@ class FieldLayout:
         self.size: int = offset
 
     def indices(self, prefix: str = "K_") -> dict[str, int]:
-        """``{prefix + NAME: offset}`` for every field (the kernel's index constants)."""
+        """``{prefix + NAME: offset}`` for every field (the kernel's index constants).
+
+        Parameters
+        ----------
+        prefix : str, optional
+            Prefix of the names.
+
+        Returns
+        -------
+        dict of str to int
+            Name -> offset.
+        """
         return {prefix + name: off for name, off in self.offsets.items()}
 
     def pack(self, record: Mapping[str, float | Sequence[float]]) -> list[float]:
         """The vector of ``record`` (every field exactly once; a size-1 field a float).
+
+        Parameters
+        ----------
+        record : mapping
+            Field name -> float (size 1) or sequence of floats.
+
+        Returns
+        -------
+        list of float
+            The vector, length :attr:`size`.
 
         Raises
         ------
@@ -75,7 +96,23 @@ class FieldLayout:
         return out
 
     def unpack(self, vector: Sequence[float]) -> dict[str, float | tuple[float, ...]]:
-        """The record of a vector of this layout (inverse of :meth:`pack`)."""
+        """The record of a vector of this layout (inverse of :meth:`pack`).
+
+        Parameters
+        ----------
+        vector : sequence of float
+            A vector of length :attr:`size`.
+
+        Returns
+        -------
+        dict
+            Field name -> float (size 1) or tuple of floats.
+
+        Raises
+        ------
+        ValueError
+            For a vector of another length.
+        """
         if len(vector) != self.size:
             raise ValueError(f"{self.what}: vector of {len(vector)} values, expected {self.size}")
         out: dict[str, float | tuple[float, ...]] = {}

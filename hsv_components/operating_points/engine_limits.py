@@ -279,7 +279,20 @@ class ChokingLimit:
     # ------------------------------------------------------------------------------------
     def adjusted(self, *, margin: float | None = None,
                  combustion_efficiency_multiplier: float | None = None) -> "ChokingLimit":
-        """A copy with another margin and/or combustion-efficiency multiplier."""
+        """A copy with another margin and/or combustion-efficiency multiplier.
+
+        Parameters
+        ----------
+        margin : float, optional
+            The new margin (None: keep it).
+        combustion_efficiency_multiplier : float, optional
+            The new multiplier (None: keep it).
+
+        Returns
+        -------
+        ChokingLimit
+            The copy.
+        """
         return ChokingLimit(self.record, margin=self.margin if margin is None else margin,
                             combustion_efficiency_multiplier=(
                                 self.combustion_efficiency_multiplier
@@ -375,6 +388,29 @@ class ChokingLimit:
         Same arguments and errors as :meth:`phi_max`; the derivative is that of the fitted
         boundary (< 0 over the domain: more alpha, less fuel).  ``(inf, 0.0)`` where the
         boundary is infinite.
+
+        Parameters
+        ----------
+        mach : float
+            Free-stream Mach number [-], in :attr:`mach_range`.
+        alpha_rad : float
+            Angle of attack [rad], in :attr:`alpha_range_rad`.
+        altitude_m : float
+            Geometric altitude [m], in :attr:`altitude_range_m`.
+        eta_m : sequence of 3 float, optional
+            Bending coordinates [m]; None: the worst case over :attr:`eta_box_m`.
+
+        Returns
+        -------
+        phi_max : float
+            As :meth:`phi_max` [-].
+        dphi_dalpha : float
+            d phi_max / d alpha [1/rad].
+
+        Raises
+        ------
+        OutOfDomainError
+            For an argument outside the fit domain or not finite (naming it).
         """
         mach, alpha_rad, altitude_m = float(mach), float(alpha_rad), float(altitude_m)
         if not (self._m_lo <= mach <= self._m_hi and self._a_lo <= alpha_rad <= self._a_hi
@@ -398,6 +434,24 @@ class ChokingLimit:
         :meth:`phi_max` uses); with ``eta_m`` the estimate at that bending state.  Its error
         against the truth model is within :attr:`fit_allowance` (relative, on the samples).
 
+        Parameters
+        ----------
+        mach : float
+            Free-stream Mach number [-], in :attr:`mach_range`.
+        alpha_rad : float
+            Angle of attack [rad], in :attr:`alpha_range_rad`.
+        altitude_m : float
+            Geometric altitude [m], in :attr:`altitude_range_m`.
+        phi : float
+            Fuel-to-air ratio [-], finite and >= 0.
+        eta_m : sequence of 3 float, optional
+            Bending coordinates [m]; None: the upper bound over :attr:`eta_box_m`.
+
+        Returns
+        -------
+        float
+            Estimated Tt3/Tt* [-].
+
         Raises
         ------
         OutOfDomainError
@@ -419,6 +473,27 @@ class ChokingLimit:
 
         Returns the lower alpha bound if it binds over the whole alpha range, None if it
         binds nowhere in it (phi_max decreases monotonically with alpha).
+
+        Parameters
+        ----------
+        mach : float
+            Free-stream Mach number [-], in :attr:`mach_range`.
+        altitude_m : float
+            Geometric altitude [m], in :attr:`altitude_range_m`.
+        fuel_air_ratio : float, optional
+            The fuel-to-air ratio [-] to compare phi_max with.
+        eta_m : sequence of 3 float, optional
+            Bending coordinates [m]; None: the worst case over :attr:`eta_box_m`.
+
+        Returns
+        -------
+        float or None
+            The angle of attack [rad] (bisection to rounding), the lower alpha bound, or None.
+
+        Raises
+        ------
+        OutOfDomainError
+            For an argument outside the fit domain or not finite (naming it).
         """
         lo, hi = self._a_lo, self._a_hi
         if self.phi_max(mach, hi, altitude_m, eta_m) >= fuel_air_ratio:

@@ -180,6 +180,16 @@ class CdmCoefficients:
     def from_dict(cls, data: Mapping[str, Any]) -> "CdmCoefficients":
         """Inverse of :meth:`to_dict`.
 
+        Parameters
+        ----------
+        data : mapping
+            The record of :meth:`to_dict` (with its ``schema`` tag, optional).
+
+        Returns
+        -------
+        CdmCoefficients
+            The coefficients.
+
         Raises
         ------
         ValueError
@@ -209,6 +219,22 @@ class CdmCoefficients:
         qbar S cbar C_M and T (with its moment z_T T of Eq. 2.15) scale by it; ``z_t_m`` and the
         generalized modal forces ``n_*`` are kept (their fit does not separate the aerodynamic
         from the propulsive loads).  Multipliers of 1 return the same numbers bit for bit.
+
+        Parameters
+        ----------
+        lift_multiplier : float, optional
+            Factor on C_L [-].
+        drag_multiplier : float, optional
+            Factor on C_D [-].
+        pitch_moment_multiplier : float, optional
+            Factor on C_M [-].
+        thrust_multiplier : float, optional
+            Factor on C_T [-].
+
+        Returns
+        -------
+        CdmCoefficients
+            The copy.
 
         Raises
         ------
@@ -354,7 +380,23 @@ class CdmModel:
         object.__setattr__(self, "_k", flat_constants(self.vehicle, self.coefficients))
 
     def atmosphere_state(self, altitude_m: float) -> tuple[float, float, float, float]:
-        """(T [K], p [Pa], rho [kg/m^3], a [m/s]) of the vehicle's atmosphere model."""
+        """(T [K], p [Pa], rho [kg/m^3], a [m/s]) of the vehicle's atmosphere model.
+
+        Parameters
+        ----------
+        altitude_m : float
+            Geometric altitude [m].
+
+        Returns
+        -------
+        tuple of float
+            ``(T, p, rho, a)``.
+
+        Raises
+        ------
+        OutOfDomainError
+            Outside the atmosphere's altitude range.
+        """
         return self._atm(altitude_m)
 
     @property

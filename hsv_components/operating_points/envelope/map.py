@@ -70,14 +70,48 @@ class EnvelopeMap:
         return tuple(h / FT for h in self.altitudes_m)
 
     def limits_at(self, mach: float) -> MachLimits:
-        """The :class:`MachLimits` of a grid Mach (ValueError for another Mach)."""
+        """The :class:`MachLimits` of a grid Mach (ValueError for another Mach).
+
+        Parameters
+        ----------
+        mach : float
+            A grid Mach number [-] (to 1e-9).
+
+        Returns
+        -------
+        MachLimits
+            Its limits.
+
+        Raises
+        ------
+        ValueError
+            If ``mach`` is not a grid Mach.
+        """
         for lim in self.limits:
             if abs(lim.mach - mach) < 1e-9:
                 return lim
         raise ValueError(f"mach={mach!r} is not a grid Mach of the map; grid: {list(self.machs)}")
 
     def point(self, mach: float, altitude_m: float) -> EnvelopePoint:
-        """The grid point at (``mach``, ``altitude_m``) (ValueError if it is not on the grid)."""
+        """The grid point at (``mach``, ``altitude_m``) (ValueError if it is not on the grid).
+
+        Parameters
+        ----------
+        mach : float
+            A grid Mach number [-] (to 1e-9).
+        altitude_m : float
+            A grid altitude [m] (to 1e-6 m).
+
+        Returns
+        -------
+        EnvelopePoint
+            The point.
+
+        Raises
+        ------
+        ValueError
+            If (mach, altitude_m) is not a grid point.
+        """
         for i, m in enumerate(self.machs):
             if abs(m - mach) < 1e-9:
                 for j, h in enumerate(self.altitudes_m):
@@ -87,17 +121,72 @@ class EnvelopeMap:
 
     def max_trim_altitude_m(self, mach: float) -> float:
         """The highest trimmable altitude at ``mach`` [m]: exact at the grid Machs, linear in
-        Mach between them (:meth:`ceiling_table` at margin 0)."""
+        Mach between them (:meth:`ceiling_table` at margin 0).
+
+        Parameters
+        ----------
+        mach : float
+            Mach number [-], within the grid Machs.
+
+        Returns
+        -------
+        float
+            Geometric altitude [m].
+
+        Raises
+        ------
+        EnvelopeError
+            If ``mach`` is outside the grid Machs.
+        ValueError
+            If a grid Mach does not trim at all.
+        """
         return self.ceiling_table(0.0).altitude_m(mach)
 
     def ceiling_altitude_m(self, mach: float, phi_margin: float = 0.1) -> float:
         """The ceiling at ``mach`` with a thrust reserve ``phi_margin`` [m] (stored values, linear
-        in Mach between the grid Machs and in the margin between the stored margins)."""
+        in Mach between the grid Machs and in the margin between the stored margins).
+
+        Parameters
+        ----------
+        mach : float
+            Mach number [-], within the grid Machs.
+        phi_margin : float, optional
+            Thrust reserve in the fuel-air ratio [-], within the stored margins.
+
+        Returns
+        -------
+        float
+            Geometric altitude [m].
+
+        Raises
+        ------
+        EnvelopeError
+            If ``mach`` is outside the grid Machs.
+        ValueError
+            As :meth:`ceiling_table`.
+        """
         return self.ceiling_table(phi_margin).altitude_m(mach)
 
     def ceiling_table(self, phi_margin: float = 0.1) -> "CeilingTable":
         """A :class:`CeilingTable` at ``phi_margin`` (interpolated linearly between the two
-        stored margins around it; ValueError outside the stored range)."""
+        stored margins around it; ValueError outside the stored range).
+
+        Parameters
+        ----------
+        phi_margin : float, optional
+            Thrust reserve in the fuel-air ratio [-].
+
+        Returns
+        -------
+        CeilingTable
+            Ceiling altitude [m] against the grid Machs.
+
+        Raises
+        ------
+        ValueError
+            Outside the stored margins, or where the vehicle does not trim with that reserve at a
+            grid Mach.
+        """
         ms = sorted(self.phi_margins)
         if not (ms[0] - 1e-12 <= phi_margin <= ms[-1] + 1e-12):
             raise ValueError(f"phi_margin={phi_margin!r} is outside the stored margins"
@@ -142,7 +231,26 @@ class EnvelopeMap:
 
     @classmethod
     def from_dict(cls, d: dict) -> "EnvelopeMap":
-        """The map of a :meth:`to_dict` record (the format and version are checked)."""
+        """The map of a :meth:`to_dict` record (the format and version are checked).
+
+        Parameters
+        ----------
+        d : dict
+            The record (``format``, ``version``, ``machs``, ``altitudes_m``, ``grid``, ``per_mach``,
+            ...).
+
+        Returns
+        -------
+        EnvelopeMap
+            The map.
+
+        Raises
+        ------
+        ValueError
+            For another format or version.
+        KeyError
+            For a missing entry.
+        """
         if d.get("format") != ENVELOPE_FORMAT or d.get("version") != ENVELOPE_VERSION:
             raise ValueError(f"not a version-{ENVELOPE_VERSION} envelope table: format={d.get('format')!r},"
                              f" version={d.get('version')!r}")
@@ -473,6 +581,16 @@ class CeilingTable:
 
     def altitude_m(self, mach: float) -> float:
         """The tabulated altitude at ``mach`` [m], linear between the tabulated Machs.
+
+        Parameters
+        ----------
+        mach : float
+            Mach number [-].
+
+        Returns
+        -------
+        float
+            Ceiling altitude [m].
 
         Raises
         ------

@@ -149,7 +149,18 @@ class EnvelopePoint:
         return self.fuel_air_ratio is not None
 
     def phi_available(self, phi_max: float) -> float | None:
-        """min(``phi_max``, the choking phi): the most throttle the engine takes here."""
+        """min(``phi_max``, the choking phi): the most throttle the engine takes here.
+
+        Parameters
+        ----------
+        phi_max : float
+            The throttle limit [-].
+
+        Returns
+        -------
+        float or None
+            The fuel-to-air ratio [-]; None for a point that does not trim.
+        """
         if not self.trimmed:
             return None
         return phi_max if self.choking_fuel_air_ratio is None else min(phi_max, self.choking_fuel_air_ratio)
@@ -189,7 +200,19 @@ class Ceiling:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Ceiling":
-        """The ceiling of a :meth:`to_dict` record."""
+        """The ceiling of a :meth:`to_dict` record.
+
+        Parameters
+        ----------
+        d : dict
+            The record (``phi_margin``, ``altitude_m``, ``fuel_air_ratio``, ``phi_available``,
+            ``alpha_rad``, ``elevator_rad``, ``limit_above``).
+
+        Returns
+        -------
+        Ceiling
+            The ceiling.
+        """
         return cls(**{k: d[k] for k in ("phi_margin", "altitude_m", "fuel_air_ratio", "phi_available",
                                          "alpha_rad", "elevator_rad", "limit_above")})
 
@@ -219,7 +242,23 @@ class MachLimits:
     ceilings: tuple[Ceiling, ...]
 
     def ceiling(self, phi_margin: float) -> Ceiling:
-        """The stored ceiling at exactly ``phi_margin`` (ValueError if it is not stored)."""
+        """The stored ceiling at exactly ``phi_margin`` (ValueError if it is not stored).
+
+        Parameters
+        ----------
+        phi_margin : float
+            A stored margin [-] (to 1e-12).
+
+        Returns
+        -------
+        Ceiling
+            The ceiling.
+
+        Raises
+        ------
+        ValueError
+            If the margin is not stored.
+        """
         for c in self.ceilings:
             if abs(c.phi_margin - phi_margin) < 1e-12:
                 return c
@@ -237,7 +276,18 @@ class MachLimits:
 
     @classmethod
     def from_dict(cls, d: dict) -> "MachLimits":
-        """The limits of a :meth:`to_dict` record."""
+        """The limits of a :meth:`to_dict` record.
+
+        Parameters
+        ----------
+        d : dict
+            The record of :meth:`to_dict`.
+
+        Returns
+        -------
+        MachLimits
+            The limits.
+        """
         return cls(mach=d["mach"], floor_altitude_m=d["floor_altitude_m"], limit_below=d["limit_below"],
                    max_trim_altitude_m=d["max_trim_altitude_m"], limit_above=d["limit_above"],
                    ceilings=tuple(Ceiling.from_dict(c) for c in d["ceilings"]))
@@ -264,7 +314,20 @@ class GridColumn:
         return best
 
     def evaluate(self, h: float, guess: TrimResult | None = None) -> EnvelopePoint:
-        """The point at altitude ``h`` [m] (cached; the nearest evaluated trim starts the solve)."""
+        """The point at altitude ``h`` [m] (cached; the nearest evaluated trim starts the solve).
+
+        Parameters
+        ----------
+        h : float
+            Geometric altitude [m].
+        guess : TrimResult, optional
+            Starting point (default: the nearest evaluated trim).
+
+        Returns
+        -------
+        EnvelopePoint
+            The point.
+        """
         h = float(h)
         pt = self.points.get(h)
         if pt is None:
