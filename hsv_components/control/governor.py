@@ -169,19 +169,74 @@ class CommandGovernor:
 
     @staticmethod
     def initial_state(mach_ref: float, gamma_ref: float, altitude_m: float) -> list[float]:
-        """The filter at rest on the given references, the track at the altitude."""
+        """The filter at rest on the given references, the track at the altitude.
+
+        Parameters
+        ----------
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+        altitude_m : float
+            Geometric altitude [m].
+
+        Returns
+        -------
+        list of float
+            ``[M_s, 0, gamma_s, 0, h_r]``.
+        """
         return [float(mach_ref), 0.0, float(gamma_ref), 0.0, float(altitude_m)]
 
     def gamma_for_law(self, state, altitude_m: float, velocity_m_s: float) -> float:
         """The flight-path reference the law tracks: ``gamma_s`` plus the altitude track's
-        correction (step 4)."""
+        correction (step 4).
+
+        Parameters
+        ----------
+        state : sequence of float
+            The governor state ``[M_s, M_s_dot, gamma_s, gamma_s_dot, h_r]`` ([-], [1/s], [rad],
+            [rad/s], [m]).
+        altitude_m : float
+            Measured geometric altitude [m].
+        velocity_m_s : float
+            Airspeed [m/s], > 0.
+
+        Returns
+        -------
+        float
+            The flight-path angle reference [rad].
+        """
         return governor_gamma_for_law(self.settings.altitude_hold_gain_1_s,
                                       self.settings.altitude_hold_limit_rad, state[2], state[4],
                                       altitude_m, velocity_m_s)
 
     def targets(self, mach_ref: float, gamma_ref: float, mach: float, altitude_m: float,
                 velocity_m_s: float) -> tuple[float, float, int, float]:
-        """The limited commands ``(M_c, gamma_c, flags, ceiling_m)`` (steps 1 and 2)."""
+        """The limited commands ``(M_c, gamma_c, flags, ceiling_m)`` (steps 1 and 2).
+
+        Parameters
+        ----------
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+        mach : float
+            Measured Mach number [-] (the ceiling is looked up there).
+        altitude_m : float
+            Measured geometric altitude [m].
+        velocity_m_s : float
+            Airspeed [m/s], > 0.
+
+        Returns
+        -------
+        tuple
+            ``(M_c [-], gamma_c [rad], flags (int), ceiling [m], inf without one)``.
+
+        Raises
+        ------
+        EnvelopeError
+            From the ceiling lookup, for a Mach outside its table.
+        """
         s = self.settings
         has_ceiling = s.altitude_protection and self.ceiling_m is not None
         ceiling = self.ceiling_m(mach) if has_ceiling else math.inf
@@ -197,20 +252,74 @@ class CommandGovernor:
 
     def derivatives(self, state, mach_c: float, gamma_c: float, velocity_m_s: float
                     ) -> tuple[list[float], int]:
-        """``(s_dot, rate flags)`` for the limited commands (steps 3 and 4)."""
+        """``(s_dot, rate flags)`` for the limited commands (steps 3 and 4).
+
+        Parameters
+        ----------
+        state : sequence of float
+            The governor state ``[M_s, M_s_dot, gamma_s, gamma_s_dot, h_r]`` ([-], [1/s], [rad],
+            [rad/s], [m]).
+        mach_c : float
+            Limited Mach command [-].
+        gamma_c : float
+            Limited flight-path angle command [rad].
+        velocity_m_s : float
+            Airspeed [m/s].
+
+        Returns
+        -------
+        tuple
+            The five state derivatives and the rate flags (int).
+        """
         d0, d1, d2, d3, d4, fl = governor_rates(self._g, state[0], state[1], state[2], state[3],
                                                 state[4], mach_c, gamma_c, velocity_m_s)
         return [d0, d1, d2, d3, d4], fl
 
     def at_rest(self, state, mach_c: float, gamma_c: float) -> bool:
-        """The filter sits on its targets (only the track moves, at a constant rate)."""
+        """The filter sits on its targets (only the track moves, at a constant rate).
+
+        Parameters
+        ----------
+        state : sequence of float
+            The governor state ``[M_s, M_s_dot, gamma_s, gamma_s_dot, h_r]`` ([-], [1/s], [rad],
+            [rad/s], [m]).
+        mach_c : float
+            Limited Mach command [-].
+        gamma_c : float
+            Limited flight-path angle command [rad].
+
+        Returns
+        -------
+        bool
+            True at rest.
+        """
         return (state[0] == mach_c and state[2] == gamma_c and state[1] == 0.0
                 and state[3] == 0.0)
 
     def advance(self, state, mach_c: float, gamma_c: float, h_s: float, velocity_m_s: float
                 ) -> tuple[list[float], int]:
         """``(state after h_s, rate flags at its end)`` with the limited commands and the speed
-        held (Heun substeps of at most ``substep_s``)."""
+        held (Heun substeps of at most ``substep_s``).
+
+        Parameters
+        ----------
+        state : sequence of float
+            The governor state ``[M_s, M_s_dot, gamma_s, gamma_s_dot, h_r]`` ([-], [1/s], [rad],
+            [rad/s], [m]).
+        mach_c : float
+            Limited Mach command [-].
+        gamma_c : float
+            Limited flight-path angle command [rad].
+        h_s : float
+            Interval [s] (nothing happens for h_s <= 0).
+        velocity_m_s : float
+            Airspeed [m/s].
+
+        Returns
+        -------
+        tuple
+            The state after ``h_s`` (list of 5 floats) and the rate flags (int).
+        """
         s0, s1, s2, s3, s4, fl = governor_advance(self._g, self.settings.substep_s, state[0],
                                                   state[1], state[2], state[3], state[4], mach_c,
                                                   gamma_c, h_s, velocity_m_s)

@@ -73,7 +73,28 @@ class DisturbanceObserver:
 
     def initial_state(self, y: Sequence[float], f: Sequence[float], mode: str = "steady"
                       ) -> list[float]:
-        """xi(0) for the measured outputs ``y`` and the design model's rates ``f`` there."""
+        """xi(0) for the measured outputs ``y`` and the design model's rates ``f`` there.
+
+        Parameters
+        ----------
+        y : sequence of 3 float
+            Measured M [-], gamma [rad], Q [rad/s].
+        f : sequence of 3 float
+            The design model's rates there ([1/s], [rad/s], [rad/s^2]).
+        mode : str, optional
+            ``"steady"`` (d_hat = -f: the estimate that holds the start steady) or ``"zero"``
+            (xi = y: d_hat = 0).
+
+        Returns
+        -------
+        list of float
+            xi(0).
+
+        Raises
+        ------
+        ValueError
+            For another ``mode``.
+        """
         if mode not in OBSERVER_INIT_MODES:
             raise ValueError(f"observer init mode={mode!r} is not allowed: choose one of "
                              f"{OBSERVER_INIT_MODES}")
@@ -83,13 +104,41 @@ class DisturbanceObserver:
         return [y[i] + f[i] / self.bandwidths_1_s[i] for i in range(3)]
 
     def estimate(self, xi: Sequence[float], y: Sequence[float]) -> tuple[float, float, float]:
-        """d_hat = L (y - xi): (d_M [1/s], d_gamma [rad/s], d_Q [rad/s^2])."""
+        """d_hat = L (y - xi): (d_M [1/s], d_gamma [rad/s], d_Q [rad/s^2]).
+
+        Parameters
+        ----------
+        xi : sequence of 3 float
+            The observer state (M [-], gamma [rad], Q [rad/s]).
+        y : sequence of 3 float
+            Measured M [-], gamma [rad], Q [rad/s].
+
+        Returns
+        -------
+        tuple of float
+            d_hat.
+        """
         l1, l2, l3 = self.bandwidths_1_s
         return l1 * (y[0] - xi[0]), l2 * (y[1] - xi[1]), l3 * (y[2] - xi[2])
 
     def derivatives(self, xi: Sequence[float], y: Sequence[float], f: Sequence[float]
                     ) -> tuple[float, float, float]:
-        """xi_dot = f(y, u) + L (y - xi) (the continuous observer)."""
+        """xi_dot = f(y, u) + L (y - xi) (the continuous observer).
+
+        Parameters
+        ----------
+        xi : sequence of 3 float
+            The observer state (M [-], gamma [rad], Q [rad/s]).
+        y : sequence of 3 float
+            Measured M [-], gamma [rad], Q [rad/s].
+        f : sequence of 3 float
+            The design model's rates ([1/s], [rad/s], [rad/s^2]).
+
+        Returns
+        -------
+        tuple of float
+            xi_dot.
+        """
         l1, l2, l3 = self.bandwidths_1_s
         return (f[0] + l1 * (y[0] - xi[0]), f[1] + l2 * (y[1] - xi[1]),
                 f[2] + l3 * (y[2] - xi[2]))
@@ -97,7 +146,24 @@ class DisturbanceObserver:
     def advance(self, xi: Sequence[float], y0: Sequence[float], f0: Sequence[float],
                 y1: Sequence[float], f1: Sequence[float], h_s: float) -> list[float]:
         """xi after a step ``h_s`` with (y, f) interpolated linearly from (y0, f0) to (y1, f1)
-        (exact for that input; see the module docstring).  ``h_s <= 0`` returns xi unchanged."""
+        (exact for that input; see the module docstring).  ``h_s <= 0`` returns xi unchanged.
+
+        Parameters
+        ----------
+        xi : sequence of 3 float
+            The observer state (M [-], gamma [rad], Q [rad/s]).
+        y0, f0 : sequence of 3 float
+            Measurements and model rates at the start of the step.
+        y1, f1 : sequence of 3 float
+            Measurements and model rates at its end.
+        h_s : float
+            Step [s].
+
+        Returns
+        -------
+        list of float
+            xi after ``h_s``.
+        """
         if not h_s > 0.0:
             return [float(v) for v in xi]
         b = self.bandwidths_1_s

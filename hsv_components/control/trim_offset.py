@@ -79,7 +79,18 @@ class TrimOffsetImc:
         return self.law.get_state()
 
     def set_state(self, state: dict[str, Any]) -> None:
-        """Restore the wrapped law's state (a :meth:`get_state` record)."""
+        """Restore the wrapped law's state (a :meth:`get_state` record).
+
+        Parameters
+        ----------
+        state : dict
+            A record of :meth:`get_state`.
+
+        Raises
+        ------
+        ValueError
+            As :meth:`ImcController.set_state`.
+        """
         self.law.set_state(state)
 
     def reset(self) -> None:
@@ -91,6 +102,32 @@ class TrimOffsetImc:
                  phi_measured: float | None = None) -> ImcOutput:
         """The wrapped law's output with the trim offset applied (the arguments of
         :meth:`ImcController.evaluate`).
+
+        Parameters
+        ----------
+        mach : float
+            Measured Mach number [-].
+        gamma : float
+            Flight-path angle [rad].
+        alpha : float
+            Angle of attack [rad].
+        q : float
+            Pitch rate [rad/s].
+        altitude_m : float
+            Geometric altitude [m].
+        eta : sequence of 3 float or None
+            Modal coordinates [m].
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+        phi_measured : float, optional
+            Measured fuel-to-air ratio [-] (the offset is removed before the law sees it).
+
+        Returns
+        -------
+        ImcOutput
+            The commands, elevator [rad] and fuel-to-air ratio [-], with the offset added.
         """
         de, dphi = self.offset.elevator_rad, self.offset.fuel_air_ratio
         out = self.law.evaluate(mach, gamma, alpha, q, altitude_m, eta, mach_ref, gamma_ref,

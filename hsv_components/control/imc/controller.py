@@ -219,7 +219,19 @@ class ImcController:
                 "alpha_ref_unconstrained_rad": float(w[W_ARF])}
 
     def set_state(self, state: dict[str, Any]) -> None:
-        """Restore a state from :meth:`get_state`."""
+        """Restore a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : dict
+            A record of :meth:`get_state` (``warm`` and the four finite warm-start values; the
+            secant slope in (-10, -0.1)).
+
+        Raises
+        ------
+        ValueError
+            For a missing key, a non-finite value or a slope outside (-10, -0.1).
+        """
         missing = [k for k in self._STATE_KEYS if k not in state]
         if missing:
             raise ValueError(f"state lacks {missing}; expected the keys {list(self._STATE_KEYS)}")
@@ -243,6 +255,24 @@ class ImcController:
         (:meth:`rates`, used by the disturbance observer), so the coefficients are computed once
         per controller call.  ``mach`` must be > 0 and every input finite (checked by
         :meth:`evaluate`).
+
+        Parameters
+        ----------
+        mach : float
+            Measured Mach number [-], > 0.
+        gamma : float
+            Flight-path angle [rad].
+        alpha : float
+            Angle of attack [rad].
+        altitude_m : float
+            Geometric altitude [m].
+        eta : sequence of 3 float or None
+            Modal coordinates [m] (None: zero).
+
+        Returns
+        -------
+        list of float
+            The prepared point, length ``N_LAW_PARTS``.
         """
         p = [0.0] * N_LAW_PARTS
         if eta is None:
@@ -254,7 +284,22 @@ class ImcController:
     @staticmethod
     def rates(p, elevator_rad: float, phi: float) -> tuple[float, float, float]:
         """The design model's ``(M_dot, gamma_dot, Q_dot)`` at a prepared state and inputs
-        (:func:`law_rates`)."""
+        (:func:`law_rates`).
+
+        Parameters
+        ----------
+        p : list of float
+            A point of :meth:`prepare`.
+        elevator_rad : float
+            Elevator [rad].
+        phi : float
+            Fuel-to-air ratio [-].
+
+        Returns
+        -------
+        tuple of float
+            M_dot [1/s], gamma_dot [rad/s], Q_dot [rad/s^2].
+        """
         return law_rates(p, elevator_rad, phi)
 
     def evaluate(self, mach: float, gamma: float, alpha: float, q: float, altitude_m: float,
@@ -341,7 +386,32 @@ class ImcController:
         checked again), in plain Python (:func:`law_evaluate_at`).  ``gamma_rate_ff``
         [rad/s]: a feed-forward of the flight-path reference's rate (step 1 imposes
         ``gamma_dot = gamma_rate_ff - K2 (gamma - gamma_r)``; beyond the thesis, for a shaped
-        reference; a Mach feed-forward is ``-d_mach``)."""
+        reference; a Mach feed-forward is ``-d_mach``).
+
+        Parameters
+        ----------
+        p : list of float
+            A point of :meth:`prepare`.
+        q : float
+            Pitch rate [rad/s].
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+        phi_measured : float, optional
+            Measured fuel-to-air ratio [-].
+        d_mach, d_gamma, d_q : float, optional
+            Disturbance estimates added to the model's rates ([1/s], [rad/s], [rad/s^2]).
+        phi_upper : float, optional
+            An upper bound on the fuel-to-air ratio [-] (e.g. the engine limit; None: none).
+        gamma_rate_ff : float, optional
+            Feed-forward of the reference's rate [rad/s].
+
+        Returns
+        -------
+        ImcOutput
+            The commands and the law's diagnostics.
+        """
         out = [0.0] * N_LAW_OUTPUTS
         w = self._w
         wl = w if type(w) is list else [float(v) for v in w]

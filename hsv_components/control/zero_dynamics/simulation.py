@@ -76,7 +76,18 @@ class ZeroDynamicsRun:
         }
 
     def time_to_alpha_change(self, change_rad: float) -> float | None:
-        """First time |alpha - alpha_0| reaches ``change_rad`` (linear interpolation), or None."""
+        """First time |alpha - alpha_0| reaches ``change_rad`` (linear interpolation), or None.
+
+        Parameters
+        ----------
+        change_rad : float
+            The change of angle of attack [rad], > 0.
+
+        Returns
+        -------
+        float or None
+            Time [s].
+        """
         d = np.abs(self.state[:, _S.ALPHA] - self.alpha0_rad)
         i = np.nonzero(d >= change_rad)[0]
         if not i.size:
