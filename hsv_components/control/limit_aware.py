@@ -261,7 +261,23 @@ class LimitAwareImc:
         the filter at rest on the measured Mach and flight-path angle -- or on the command, where
         the measurement lies within the start deadband of it (a measurement's noise and bias are
         not a reference step to shape: started on a noisy gamma, the filter's ramp back to the
-        command would ask for alpha at dgamma_dot / G, 0.4 deg for 0.03 deg of noise)."""
+        command would ask for alpha at dgamma_dot / G, 0.4 deg for 0.03 deg of noise).
+
+        Parameters
+        ----------
+        meas : Measurement
+            The measurements (M [-], gamma [rad], alpha [rad], Q [rad/s], h [m], eta [m], elevator
+            [rad], fuel-to-air ratio [-]); every value finite, M > 0.
+        mach_ref : float, optional
+            Mach reference [-] (None: the filter starts on the measurement).
+        gamma_ref : float, optional
+            Flight-path angle reference [rad] (None: the filter starts on the measurement).
+
+        Raises
+        ------
+        ValueError
+            For a measurement that is not finite or M <= 0.
+        """
         self._check(meas)
         p = self.law.prepare(meas.mach, meas.gamma_rad, meas.alpha_rad, meas.altitude_m, meas.eta_m)
         f = self.law.rates(p, meas.elevator_rad, meas.fuel_air_ratio)
@@ -283,7 +299,13 @@ class LimitAwareImc:
         return [float(v) for v in self._st[_S_XI:_S_GOV + 5]]
 
     def set_state_vector(self, z: Sequence[float]) -> None:
-        """Set the continuous state (the reference's integrator owns it)."""
+        """Set the continuous state (the reference's integrator owns it).
+
+        Parameters
+        ----------
+        z : sequence of float
+            The 8 continuous states: observer xi (3), then the governor (5).
+        """
         self._st[_S_XI:_S_GOV + 5] = [float(z[i]) for i in range(8)]
 
     def get_state(self) -> dict[str, Any]:
@@ -294,7 +316,19 @@ class LimitAwareImc:
                 "f0": st[_S_F0:_S_F0 + 3], "law": self.law.get_state()}
 
     def set_state(self, state: dict[str, Any]) -> None:
-        """Restore a state from :meth:`get_state`."""
+        """Restore a state from :meth:`get_state`.
+
+        Parameters
+        ----------
+        state : dict
+            A record of :meth:`get_state` (``xi``, ``governor``, ``y0``, ``f0``, ``law``,
+            ``initialized``).
+
+        Raises
+        ------
+        ValueError
+            For a state of the wrong size or with non-finite values.
+        """
         vals = list(state["xi"]) + list(state["governor"]) + list(state["y0"]) + list(state["f0"])
         if len(vals) != 14 or not all(math.isfinite(float(v)) for v in vals):
             raise ValueError(f"limit-aware IMC state={state!r} is not allowed: needs finite xi (3), "
@@ -370,7 +404,28 @@ class LimitAwareImc:
 
     def output(self, meas: Measurement, mach_ref: float, gamma_ref: float) -> LimitAwareOutput:
         """The commands at the current internal state and measurements (no state change but
-        the law's warm start)."""
+        the law's warm start).
+
+        Parameters
+        ----------
+        meas : Measurement
+            The measurements (M [-], gamma [rad], alpha [rad], Q [rad/s], h [m], eta [m], elevator
+            [rad], fuel-to-air ratio [-]); every value finite, M > 0.
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+
+        Returns
+        -------
+        LimitAwareOutput
+            The commands and the diagnostics.
+
+        Raises
+        ------
+        ValueError
+            For a measurement that is not finite or M <= 0.
+        """
         if not self._initialized:
             self.initialize(meas, mach_ref, gamma_ref)
         else:
@@ -380,7 +435,30 @@ class LimitAwareImc:
     def rhs(self, meas: Measurement, mach_ref: float, gamma_ref: float
             ) -> tuple[LimitAwareOutput, list[float]]:
         """The output and the derivative of :meth:`state_vector` (continuous form, for the
-        monolithic reference)."""
+        monolithic reference).
+
+        Parameters
+        ----------
+        meas : Measurement
+            The measurements (M [-], gamma [rad], alpha [rad], Q [rad/s], h [m], eta [m], elevator
+            [rad], fuel-to-air ratio [-]); every value finite, M > 0.
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+
+        Returns
+        -------
+        output : LimitAwareOutput
+            The commands and the diagnostics.
+        derivative : list of float
+            The 8 state derivatives.
+
+        Raises
+        ------
+        ValueError
+            For a measurement that is not finite or M <= 0.
+        """
         self._check(meas)
         o = self._run(meas, mach_ref, gamma_ref, 0.0, _MODE_RHS)
         return self._result(o), o[_N_LA_OUT - 8:]
@@ -389,7 +467,30 @@ class LimitAwareImc:
                 ) -> LimitAwareOutput:
         """Advance the internal states over a communication step ``h_s`` that ends at ``meas``
         (the observer with the measurements interpolated from the last call's; the filter with
-        the limited commands at ``meas`` held), then the output there."""
+        the limited commands at ``meas`` held), then the output there.
+
+        Parameters
+        ----------
+        meas : Measurement
+            The measurements (M [-], gamma [rad], alpha [rad], Q [rad/s], h [m], eta [m], elevator
+            [rad], fuel-to-air ratio [-]); every value finite, M > 0.
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+        h_s : float
+            The communication step [s].
+
+        Returns
+        -------
+        LimitAwareOutput
+            The commands and the diagnostics at ``meas``.
+
+        Raises
+        ------
+        ValueError
+            For a measurement that is not finite or M <= 0.
+        """
         if not self._initialized:
             return self.output(meas, mach_ref, gamma_ref)
         self._check(meas)
@@ -402,7 +503,30 @@ class LimitAwareImc:
         :class:`~hsv_components.control.imc.ImcOutput`, then ``mach_ref_shaped``,
         ``gamma_ref_shaped_rad``, ``mach_command_limited``, ``gamma_command_limited_rad``, the
         three disturbance estimates, ``phi_upper_bound``, ``ceiling_altitude_m`` and
-        ``limit_flags`` (as a float)."""
+        ``limit_flags`` (as a float).
+
+        Parameters
+        ----------
+        meas : Measurement
+            The measurements (M [-], gamma [rad], alpha [rad], Q [rad/s], h [m], eta [m], elevator
+            [rad], fuel-to-air ratio [-]); every value finite, M > 0.
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+        h_s : float or None
+            The communication step [s] (None: no advance).
+
+        Returns
+        -------
+        list of float
+            The output vector.
+
+        Raises
+        ------
+        ValueError
+            For a measurement that is not finite or M <= 0.
+        """
         kern = self._kern
         if kern is not None and self._initialized:
             # the compiled step checks its inputs itself (finite, M > 0): any doubt -> below
@@ -432,7 +556,43 @@ class LimitAwareImc:
                     elevator_rad: float, fuel_air_ratio: float, mach_ref: float, gamma_ref: float,
                     h_s: float | None) -> list:
         """:meth:`advance_vector` with the measurements as scalars (the FMU's inputs as they
-        are; no :class:`Measurement` built on the compiled path)."""
+        are; no :class:`Measurement` built on the compiled path).
+
+        Parameters
+        ----------
+        mach : float
+            Measured Mach number [-], > 0.
+        gamma_rad : float
+            Flight-path angle [rad].
+        alpha_rad : float
+            Angle of attack [rad].
+        q_rad_s : float
+            Pitch rate [rad/s].
+        altitude_m : float
+            Geometric altitude [m].
+        eta1_m, eta2_m, eta3_m : float
+            Modal coordinates [m].
+        elevator_rad : float
+            Measured elevator position [rad].
+        fuel_air_ratio : float
+            Measured fuel-to-air ratio [-].
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+        h_s : float or None
+            The communication step [s] (None: no advance).
+
+        Returns
+        -------
+        list of float
+            The output vector of :meth:`advance_vector`.
+
+        Raises
+        ------
+        ValueError
+            For a measurement that is not finite or M <= 0.
+        """
         kern = self._kern
         if kern is not None and self._initialized:
             try:

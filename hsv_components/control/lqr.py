@@ -161,7 +161,19 @@ class BrysonMaxima:
                 raise ValueError(f"BrysonMaxima.{name}={v!r} is not allowed: must be finite and > 0")
 
     def state_maxima(self, states: tuple[int, ...]) -> np.ndarray:
-        """x_max over [design states, delta_e, phi, xi_V, xi_angle] in SI."""
+        """x_max over [design states, delta_e, phi, xi_V, xi_angle] in SI.
+
+        Parameters
+        ----------
+        states : tuple of int
+            The design states (:class:`~hsv_components.state.StateIndex`), a subset of the rigid
+            ones.
+
+        Returns
+        -------
+        numpy.ndarray
+            The maxima, SI, length ``len(states) + 4``.
+        """
         per_state = {_S.VELOCITY: self.velocity_m_s, _S.ALPHA: self.alpha_rad,
                      _S.PITCH_RATE: self.pitch_rate_rad_s, _S.ALTITUDE: self.altitude_m,
                      _S.PITCH_ANGLE: self.pitch_angle_rad}
@@ -248,7 +260,18 @@ class LqrController:
 
     # -- the performance output and the integrators ---------------------------------------
     def performance_output(self, x_measured) -> tuple[float, float]:
-        """z = (V [m/s], alpha [rad]) or (V, gamma = theta - alpha [rad])."""
+        """z = (V [m/s], alpha [rad]) or (V, gamma = theta - alpha [rad]).
+
+        Parameters
+        ----------
+        x_measured : array_like
+            Measured truth-model state, shape (11,) (SI).
+
+        Returns
+        -------
+        tuple of float
+            z.
+        """
         v = float(x_measured[_S.VELOCITY])
         a = float(x_measured[_S.ALPHA])
         if self.output == "v_alpha":
@@ -291,6 +314,31 @@ class LqrController:
         """Integrator states after ``step_s`` with the measurement and reference held (FMU step).
 
         xi(t + h) = xi(t) + h (r - z): exact for a zero-order-held measurement.
+
+        Parameters
+        ----------
+        integrator_states : array_like
+            xi(t), 2 values ([m], [rad]).
+        x_measured : array_like
+            Measured truth-model state, shape (11,) (SI).
+        v_ref_m_s : float
+            Velocity reference [m/s].
+        alpha_ref_rad : float, optional
+            Angle-of-attack reference [rad] (``output="v_alpha"``).
+        gamma_ref_rad : float, optional
+            Flight-path-angle reference [rad] (``output="v_gamma"``).
+        step_s : float
+            Step [s], >= 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            xi(t + h), shape (2,).
+
+        Raises
+        ------
+        ValueError
+            For a negative or NaN step, or a missing reference.
         """
         if not (step_s >= 0.0):
             raise ValueError(f"step_s={step_s!r} must be >= 0")
@@ -352,7 +400,18 @@ class LqrController:
 
     @classmethod
     def from_dict(cls, data: dict) -> "LqrController":
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : dict
+            The record of :meth:`to_dict`.
+
+        Returns
+        -------
+        LqrController
+            The controller.
+        """
         names = list(STATE_NAMES)
         return cls(data["gain"], [names.index(n) for n in data["design_states"]], data["trim_state"],
                    data["trim_input"], data["output"],
@@ -623,7 +682,20 @@ class LqrSimulation:
 
     def held(self, velocity_tol_m_s: float = 0.1 * DEFAULT_VELOCITY_STEP_M_S,
              angle_tol_rad: float = 0.1 * DEG) -> bool:
-        """True if the run completed and ended within the tolerances of both references."""
+        """True if the run completed and ended within the tolerances of both references.
+
+        Parameters
+        ----------
+        velocity_tol_m_s : float, optional
+            Tolerance on V [m/s].
+        angle_tol_rad : float, optional
+            Tolerance on alpha or gamma [rad].
+
+        Returns
+        -------
+        bool
+            Whether the references are held.
+        """
         if self.stop_reason != "completed":
             return False
         a = self.state[-1, _S.ALPHA]

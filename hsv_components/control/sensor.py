@@ -127,7 +127,18 @@ class ChannelErrors:
     lag_time_constant_s: float = 0.0
 
     def check(self, channel: str) -> None:
-        """Raise ``ValueError`` naming ``channel`` for a bad value (see the class doc)."""
+        """Raise ``ValueError`` naming ``channel`` for a bad value (see the class doc).
+
+        Parameters
+        ----------
+        channel : str
+            The channel's name (in the message).
+
+        Raises
+        ------
+        ValueError
+            For a value that is not a finite real number, or a negative noise or lag.
+        """
         for what, value in (("bias", self.bias), ("noise_std", self.noise_std),
                             ("lag_time_constant_s", self.lag_time_constant_s)):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -180,7 +191,23 @@ class SensorParameters:
             raise ValueError(f"sensor: noise_sample_interval_s={t!r} must be finite and > 0")
 
     def errors(self, name: str) -> ChannelErrors:
-        """The errors of channel ``name`` (zeros when not given)."""
+        """The errors of channel ``name`` (zeros when not given).
+
+        Parameters
+        ----------
+        name : str
+            A channel name of :data:`CHANNEL_NAMES`.
+
+        Returns
+        -------
+        ChannelErrors
+            The errors.
+
+        Raises
+        ------
+        ValueError
+            For an unknown channel.
+        """
         channel_index(name)
         return self.channels.get(name, ChannelErrors())
 
@@ -287,11 +314,47 @@ class SensorModel:
         return u
 
     def initial_state(self, true_values: Sequence[float]) -> list[float]:
-        """y(t0) = the true values (a lag starts settled: a trimmed loop starts without transient)."""
+        """y(t0) = the true values (a lag starts settled: a trimmed loop starts without transient).
+
+        Parameters
+        ----------
+        true_values : sequence of float
+            The true values of the channels, in the order of :data:`CHANNEL_NAMES` (their units).
+
+        Returns
+        -------
+        list of float
+            y(t0).
+
+        Raises
+        ------
+        ValueError
+            For the wrong number of values or a value that is not finite.
+        """
         return self._checked(true_values, "true values")
 
     def advance(self, state: Sequence[float], true_values: Sequence[float], step_s: float) -> list[float]:
-        """y(t + h) from y(t) with the true values held over the step (exact, any h >= 0)."""
+        """y(t + h) from y(t) with the true values held over the step (exact, any h >= 0).
+
+        Parameters
+        ----------
+        state : sequence of float
+            y(t), one value per channel.
+        true_values : sequence of float
+            The true values of the channels, in the order of :data:`CHANNEL_NAMES` (their units).
+        step_s : float
+            Step [s], finite and >= 0.
+
+        Returns
+        -------
+        list of float
+            y(t + h).
+
+        Raises
+        ------
+        ValueError
+            For a bad step, the wrong number of values or a value that is not finite.
+        """
         if not (math.isfinite(step_s) and step_s >= 0.0):
             raise ValueError(f"sensor: step_s={step_s!r} must be finite and >= 0")
         out = self._checked(true_values, "true values")  # tau = 0: y = u exactly
@@ -304,7 +367,18 @@ class SensorModel:
         return out
 
     def standard_normals(self, k: int) -> tuple[float, ...]:
-        """z(k), all channels (memoized)."""
+        """z(k), all channels (memoized).
+
+        Parameters
+        ----------
+        k : int
+            Sample index.
+
+        Returns
+        -------
+        tuple of float
+            One standard normal per channel.
+        """
         z = self._memo.get(k)
         if z is None:
             z = tuple(standard_normal_samples(self._seed, k, bit_generator=self._bit_generator))
@@ -314,7 +388,23 @@ class SensorModel:
         return z
 
     def noise(self, t_s: float) -> list[float]:
-        """sigma_c z_c(k(t)) for every channel at time ``t_s`` [channel units]."""
+        """sigma_c z_c(k(t)) for every channel at time ``t_s`` [channel units].
+
+        Parameters
+        ----------
+        t_s : float
+            Time [s], finite.
+
+        Returns
+        -------
+        list of float
+            The noise of each channel (zeros without noise).
+
+        Raises
+        ------
+        ValueError
+            If ``t_s`` is not finite.
+        """
         if not math.isfinite(t_s):
             raise ValueError(f"sensor: t_s={t_s!r} must be finite")
         if not self._noisy:
@@ -323,5 +413,23 @@ class SensorModel:
         return [sd * x for sd, x in zip(self.noise_std, z)]
 
     def measure(self, state: Sequence[float], t_s: float) -> list[float]:
-        """measured(t) = y(t) + b + noise(t)."""
+        """measured(t) = y(t) + b + noise(t).
+
+        Parameters
+        ----------
+        state : sequence of float
+            y(t), one value per channel.
+        t_s : float
+            Time [s], finite.
+
+        Returns
+        -------
+        list of float
+            The measurements, per channel (channel units).
+
+        Raises
+        ------
+        ValueError
+            If ``t_s`` is not finite.
+        """
         return [y + b + n for y, b, n in zip(state, self.bias, self.noise(t_s))]
