@@ -38,6 +38,16 @@ class ChannelError:
     def of(err: np.ndarray) -> "ChannelError":
         """The statistics of an error series: RMS, largest absolute value, 95th percentile of the
         absolute value, mean.
+
+        Parameters
+        ----------
+        err : numpy.ndarray
+            The error series (not empty), in the channel's unit.
+
+        Returns
+        -------
+        ChannelError
+            The statistics, in the unit of ``err``.
         """
         a = np.abs(err)
         return ChannelError(float(np.sqrt(np.mean(err * err))), float(np.max(a)),

@@ -91,7 +91,18 @@ class Command:
     gamma_rate_rad_s: float = 0.0
 
     def at(self, t: float) -> tuple[float, float]:
-        """(M_r, gamma_r) at time ``t`` (>= ``time_s``)."""
+        """(M_r, gamma_r) at time ``t`` (>= ``time_s``).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        tuple of float
+            M_r [-] and gamma_r [rad], ramped at the command's rates from ``time_s`` on.
+        """
         dt = t - self.time_s
         return self.mach + self.mach_rate_1_s * dt, self.gamma_rad + self.gamma_rate_rad_s * dt
 
@@ -178,7 +189,18 @@ class ClosedLoop:
         self.last_output = None
 
     def command(self, t: float) -> Command:
-        """The command in force at time ``t`` [s] (the last one at or before it)."""
+        """The command in force at time ``t`` [s] (the last one at or before it).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        Command
+            The command (before the first one: the case's start Mach, gamma 0).
+        """
         cmd = Command(0.0, self.case.mach0, 0.0)
         for c in self._cmds:
             if c.time_s <= t:
@@ -200,7 +222,19 @@ class ClosedLoop:
 
     def measurement(self, z: np.ndarray):
         """What a stateful controller measures at z (the plant's outputs and the actuator
-        positions, limited to their travel as the plant sees them)."""
+        positions, limited to their travel as the plant sees them).
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            Closed-loop state: plant (11), elevator [rad] and fuel-to-air ratio positions, then the
+            controller's states (if any).
+
+        Returns
+        -------
+        Measurement
+            M [-], gamma, alpha [rad], Q [rad/s], h [m], eta [m], and the actuator positions.
+        """
         from ..control.limit_aware import Measurement
         x = z[:N_STATES]
         a = self.plant.atmosphere_state(float(x[_S.ALTITUDE]))[3]
@@ -211,7 +245,23 @@ class ClosedLoop:
                            (float(x[_S.ETA1]), float(x[_S.ETA2]), float(x[_S.ETA3])), de, phi)
 
     def control(self, t: float, z: np.ndarray, cmd: Command | None = None):
-        """The Mach number and the controller's output at time ``t`` [s] and state ``z``."""
+        """The Mach number and the controller's output at time ``t`` [s] and state ``z``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        z : numpy.ndarray
+            Closed-loop state: plant (11), elevator [rad] and fuel-to-air ratio positions, then the
+            controller's states (if any).
+        cmd : Command, optional
+            The command (default: the one in force at ``t``).
+
+        Returns
+        -------
+        tuple
+            ``(M [-], the law's output)``.
+        """
         cmd = cmd or self.command(t)
         if self.n_controller:
             out, _ = self.controller_rhs(z, cmd, t)
@@ -227,7 +277,23 @@ class ClosedLoop:
         return mach, out
 
     def controller_rhs(self, z: np.ndarray, cmd: Command, t: float):
-        """A stateful controller's output and state derivative at z."""
+        """A stateful controller's output and state derivative at z.
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            Closed-loop state: plant (11), elevator [rad] and fuel-to-air ratio positions, then the
+            controller's states (if any).
+        cmd : Command
+            The command in force.
+        t : float
+            Time [s] (the command's ramp).
+
+        Returns
+        -------
+        tuple
+            ``(LimitAwareOutput, the controller's state derivative)``.
+        """
         self.controller.set_state_vector(z[N_Z:])
         out, zc_dot = self.controller.rhs(self.measurement(z), *cmd.at(t))
         self.last_output = out
@@ -236,6 +302,26 @@ class ClosedLoop:
     def rhs(self, t: float, z: np.ndarray, cmd: Command) -> np.ndarray:
         """The closed loop's state derivative at time ``t`` [s] and state ``z`` (plant, actuators,
         controller).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        z : numpy.ndarray
+            Closed-loop state: plant (11), elevator [rad] and fuel-to-air ratio positions, then the
+            controller's states (if any).
+        cmd : Command
+            The command in force.
+
+        Returns
+        -------
+        numpy.ndarray
+            dz/dt, the shape of ``z``.
+
+        Raises
+        ------
+        EnvelopeError, InputLimitError, OutOfDomainError
+            Where the plant leaves its domain (when it checks it).
         """
         self.evaluations += 1
         self.last_t = t

@@ -58,7 +58,24 @@ class OperatingRegion:
             raise ValueError(f"OperatingRegion.mach={self.mach!r} is not allowed: must be > 0")
 
     def contains(self, mach: float, gamma: float, alpha: float, q: float) -> bool:
-        """Whether a state (M, gamma [rad], alpha [rad], Q [rad/s]) lies in D."""
+        """Whether a state (M, gamma [rad], alpha [rad], Q [rad/s]) lies in D.
+
+        Parameters
+        ----------
+        mach : float
+            Mach number [-].
+        gamma : float
+            Flight-path angle [rad].
+        alpha : float
+            Angle of attack [rad].
+        q : float
+            Pitch rate [rad/s].
+
+        Returns
+        -------
+        bool
+            True inside the closed box D.
+        """
         return (self.mach[0] <= mach <= self.mach[1]
                 and self.gamma_rad[0] <= gamma <= self.gamma_rad[1]
                 and self.alpha_rad[0] <= alpha <= self.alpha_rad[1]
@@ -184,7 +201,23 @@ class ClosedLoop:
                        out.flags, rates)
 
     def rhs(self, t: float, x: Sequence[float], mach_ref: float) -> np.ndarray:
-        """Closed-loop state derivative (``solve_ivp`` form; t unused)."""
+        """Closed-loop state derivative (``solve_ivp`` form; t unused).
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (unused).
+        x : sequence of 4 or 6 float
+            (M, gamma [rad], alpha [rad], Q [rad/s]) and, with first-order actuators, the elevator
+            [rad] and phi positions.
+        mach_ref : float
+            M_r [-].
+
+        Returns
+        -------
+        numpy.ndarray
+            dx/dt, the shape of ``x``.
+        """
         s = self.evaluate(x, mach_ref)
         if self.actuators == "ideal":
             return np.array(s.rates)
@@ -193,7 +226,23 @@ class ClosedLoop:
 
     def errors(self, x: Sequence[float], mach_ref: float,
                signals: Signals | None = None) -> np.ndarray:
-        """(M - M_r, gamma - gamma_r, alpha - alpha_r, Q - Q_r) at ``x`` [-, rad, rad, rad/s]."""
+        """(M - M_r, gamma - gamma_r, alpha - alpha_r, Q - Q_r) at ``x`` [-, rad, rad, rad/s].
+
+        Parameters
+        ----------
+        x : sequence of 4 or 6 float
+            (M, gamma [rad], alpha [rad], Q [rad/s]) and, with first-order actuators, the elevator
+            [rad] and phi positions.
+        mach_ref : float
+            M_r [-].
+        signals : Signals, optional
+            :meth:`evaluate` at ``x`` when already known.
+
+        Returns
+        -------
+        numpy.ndarray
+            The four errors, shape (4,).
+        """
         s = signals if signals is not None else self.evaluate(x, mach_ref)
         return np.array((x[0] - mach_ref, x[1] - self.gamma_ref, x[2] - s.alpha_ref,
                          x[3] - s.q_ref))
