@@ -65,6 +65,19 @@ class RunStatistics:
 
     @classmethod
     def from_dict(cls, d: dict) -> "RunStatistics":
+        """The statistics of a run's ``statistics`` metadata record (NaN or 0 for a missing entry).
+
+        Parameters
+        ----------
+        d : dict
+            The record (``accepted_steps``, ``rejected_steps``, ``smallest_step_s``,
+            ``largest_step_s``, ``wall_time_s``, ``master_time_s``, ...).
+
+        Returns
+        -------
+        RunStatistics
+            The statistics (times in s), with the whole record as ``raw``.
+        """
         def num(key, default=math.nan):
             v = d.get(key)
             return default if v is None else v
@@ -101,6 +114,22 @@ class RunRecord:
 
     @classmethod
     def from_metadata(cls, out_dir: Path, meta: dict, problems=()) -> "RunRecord":
+        """The record of a run folder from its ``metadata.json`` contents.
+
+        Parameters
+        ----------
+        out_dir : pathlib.Path
+            The run folder.
+        meta : dict
+            The metadata.
+        problems : sequence of str, optional
+            Result files that could not be written.
+
+        Returns
+        -------
+        RunRecord
+            Name, completion, stop reason, times [s] (NaN when missing), statistics and limits.
+        """
         def num(key):
             v = meta.get(key)
             return math.nan if v is None else float(v)

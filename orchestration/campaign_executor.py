@@ -203,6 +203,13 @@ class CampaignProgress:
         self.bar = ProgressBar(total, start=already, unit="cases", enabled=enabled) if total > already else None
 
     def count(self, row: dict) -> None:
+        """Count one finished case by its status.
+
+        Parameters
+        ----------
+        row : dict
+            The case row (``status``: ``passed``, ``failed`` or an error).
+        """
         self.n += 1
         if row["status"] == "passed":
             self.passed += 1
@@ -216,6 +223,15 @@ class CampaignProgress:
         return (self.n - self.already) / el * 60.0 if el > 0 else 0.0
 
     def show(self, running: int, force: bool = False) -> None:
+        """Redraw the bar with the pass rate, the failures, the errors and the rate.
+
+        Parameters
+        ----------
+        running : int
+            Cases in flight.
+        force : bool, optional
+            Redraw even within the bar's update interval.
+        """
         if self.bar is None:
             return
         done_here = self.passed + self.failed + self.errors
@@ -224,6 +240,13 @@ class CampaignProgress:
                                 f"{self.rate_per_min():.2f} cases/min", force=force)
 
     def close(self, message: str = "") -> None:
+        """End the bar (or, without one, print ``message`` to stderr).
+
+        Parameters
+        ----------
+        message : str, optional
+            A last line.
+        """
         if self.bar is not None:
             self.bar.close(message)
         elif message:

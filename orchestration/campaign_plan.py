@@ -67,6 +67,21 @@ class Plan:
     scenario_model: dict
 
     def to_json(self, source: str, digest: str) -> dict:
+        """The plan as the JSON data of ``plan.json``.
+
+        Parameters
+        ----------
+        source : str
+            The scenario file.
+        digest : str
+            Its SHA-256.
+
+        Returns
+        -------
+        dict
+            ``format``, the scenario's file and hash, the fingerprint, the seed, the counts, the FMU
+            hashes, the scenario model and each case.
+        """
         return {"format": PLAN_FORMAT, "scenario_file": source, "scenario_sha256": digest,
                 "fingerprint": self.fingerprint, "seed": self.seed, "cases_in_file": self.cases_in_file,
                 "cases": len(self.cases), "fmu_hashes": self.fmu_hashes, "scenario_model": self.scenario_model,

@@ -255,7 +255,18 @@ class CampaignSpec(_Strict):
                                       "replaced after this many cases (bounds memory growth)")
 
     def problems(self, sc) -> list[str]:
-        """Problems that need the scenario but no FMU: components, duplicates, windows."""
+        """Problems that need the scenario but no FMU: components, duplicates, windows.
+
+        Parameters
+        ----------
+        sc : Scenario
+            The scenario the campaign belongs to.
+
+        Returns
+        -------
+        list of str
+            The problems, one message each; empty if none.
+        """
         out = []
         names = set(sc.components)
         t0, t1 = sc.scenario.start_time_s, sc.scenario.stop_time_s

@@ -111,6 +111,17 @@ class CampaignStore:
             raise CampaignError(f"{p}: not a readable plan ({exc}); use --restart to start over") from None
 
     def write_plan(self, plan: Plan, source: str, digest: str) -> None:
+        """Write ``plan.json`` (through a temporary file and a rename).
+
+        Parameters
+        ----------
+        plan : Plan
+            The plan.
+        source : str
+            The scenario file.
+        digest : str
+            Its SHA-256.
+        """
         self.dir.mkdir(parents=True, exist_ok=True)
         tmp = self.dir / "plan.json.partial"
         tmp.write_text(json.dumps(plan.to_json(source, digest), indent=1))
@@ -134,7 +145,19 @@ class CampaignStore:
         return rows, bad
 
     def record(self, outcome: dict) -> dict:
-        """Write a finished case: its compact history, its kept files, then its row."""
+        """Write a finished case: its compact history, its kept files, then its row.
+
+        Parameters
+        ----------
+        outcome : dict
+            :func:`~orchestration.campaign_executor.run_case`'s result: ``row``, ``history`` and
+            ``files`` (None: no files kept).
+
+        Returns
+        -------
+        dict
+            The row.
+        """
         row = outcome["row"]
         name = case_name(int(row["case_id"]))
         hist = outcome.get("history") or {}
@@ -159,6 +182,18 @@ class CampaignStore:
         return row
 
     def write_csv(self, rows: dict[int, dict]) -> Path:
+        """Write ``cases.csv`` (through a temporary file and a rename), the rows sorted by case.
+
+        Parameters
+        ----------
+        rows : dict of int to dict
+            Case id -> row.
+
+        Returns
+        -------
+        pathlib.Path
+            The file.
+        """
         cols = table_columns(rows.values())
         p = self.dir / "cases.csv"
         tmp = self.dir / "cases.csv.partial"

@@ -52,9 +52,35 @@ class ProgressBar:
         self._drawn = False
 
     def fraction(self, done: float) -> float:
+        """The fraction done, in [0, 1].
+
+        Parameters
+        ----------
+        done : float
+            Progress, in the bar's unit (from ``start`` to ``total``).
+
+        Returns
+        -------
+        float
+            The fraction.
+        """
         return min(1.0, max(0.0, (done - self.start) / (self.total - self.start)))
 
     def line(self, done: float, fields: str = "") -> str:
+        """The bar's text: bar, percentage, progress, ``fields``, elapsed and remaining time.
+
+        Parameters
+        ----------
+        done : float
+            Progress, in the bar's unit.
+        fields : str, optional
+            Extra text.
+
+        Returns
+        -------
+        str
+            The line.
+        """
         f = self.fraction(done)
         elapsed = time.perf_counter() - self.t0
         early = f < _ETA_MIN_FRACTION and elapsed < _ETA_MIN_ELAPSED_S  # too little to extrapolate
@@ -70,6 +96,17 @@ class ProgressBar:
         return self.enabled and time.perf_counter() - self._last >= self.interval_s
 
     def update(self, done: float, fields: str = "", force: bool = False) -> None:
+        """Draw the bar (at most once per ``interval_s`` unless ``force``).
+
+        Parameters
+        ----------
+        done : float
+            Progress, in the bar's unit.
+        fields : str, optional
+            Extra text.
+        force : bool, optional
+            Draw even within the interval.
+        """
         if not self.enabled:
             return
         now = time.perf_counter()
@@ -89,6 +126,13 @@ class ProgressBar:
         self.t0 = time.perf_counter()
 
     def close(self, message: str = "") -> None:
+        """End the bar's line and print ``message``.
+
+        Parameters
+        ----------
+        message : str, optional
+            A last line.
+        """
         if not self.enabled:
             return
         if self.tty and self._drawn:

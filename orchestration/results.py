@@ -234,6 +234,20 @@ class ResultWriter:
         return len(self._blocks) * _BLOCK_ROWS + self._n_in_block
 
     def record(self, t_s: float, values: list[float]) -> None:
+        """Add one output row (the CSV is flushed every ``FLUSH_INTERVAL_S``).
+
+        Parameters
+        ----------
+        t_s : float
+            Time [s].
+        values : list of float
+            The values of the columns, in the writer's order (SI).
+
+        Raises
+        ------
+        ResultsWriteError
+            If a flush of the CSV fails.
+        """
         row = [t_s] + [float(v) for v in values]
         self._block[self._n_in_block] = row
         self._n_in_block += 1
@@ -278,7 +292,13 @@ class ResultWriter:
     def close(self, metadata: dict[str, Any]) -> None:
         """Finish the CSV, write the .npz and the metadata.  Each is tried even if another
         failed; a failure is listed in ``metadata["result_files_problems"]`` (when the
-        metadata itself can still be written) and then raised as :class:`ResultsWriteError`."""
+        metadata itself can still be written) and then raised as :class:`ResultsWriteError`.
+
+        Parameters
+        ----------
+        metadata : dict
+            The run's metadata.
+        """
         first: ResultsWriteError | None = None
         if self._csv_file is not None:
             try:

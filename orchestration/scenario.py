@@ -214,7 +214,18 @@ class VariableTolerance(_Strict):
         return self
 
     def si(self, variable: str) -> tuple[float | None, float | None]:
-        """(rtol, atol in SI) for ``variable``; raises ValueError on a unit that does not fit."""
+        """(rtol, atol in SI) for ``variable``; raises ValueError on a unit that does not fit.
+
+        Parameters
+        ----------
+        variable : str
+            The monitored variable (its unit suffix must match a unit-specific atol).
+
+        Returns
+        -------
+        tuple
+            ``(rtol, atol)``, either None when not set; atol in the variable's SI unit.
+        """
         for k, (suffix, factor) in _ATOL_UNITS.items():
             v = getattr(self, k)
             if v is not None:

@@ -102,6 +102,18 @@ class StepController:
         self.h_max_ticks = to_ticks(params.h_max_s)
 
     def clamp(self, h_ticks: int) -> int:
+        """``h_ticks`` limited to [h_min, h_max] [ticks].
+
+        Parameters
+        ----------
+        h_ticks : int
+            A step [ticks].
+
+        Returns
+        -------
+        int
+            The limited step [ticks].
+        """
         return max(self.h_min_ticks, min(self.h_max_ticks, int(h_ticks)))
 
     def propose(self, err: float, h_ticks: int) -> tuple[bool, int]:
@@ -109,6 +121,20 @@ class StepController:
 
         ``err`` is the weighted RMS of the local error over (atol + rtol |y|): <= 1 accepts.  A
         NaN or infinite error rejects with the strongest shrink.
+
+        Parameters
+        ----------
+        err : float
+            The error estimate.
+        h_ticks : int
+            The step just taken [ticks].
+
+        Returns
+        -------
+        accepted : bool
+            Whether the step is accepted.
+        h_next : int
+            The next step [ticks], within [h_min, h_max].
         """
         p = self.p
         if not math.isfinite(err):
