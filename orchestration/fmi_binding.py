@@ -146,7 +146,18 @@ class FmuInstance:
 
     # -- variables ------------------------------------------------------------------------
     def variable(self, var: str):
-        """fmpy's ScalarVariable ``var``; raises :class:`MasterError` naming the variables if none."""
+        """fmpy's ScalarVariable ``var``; raises :class:`MasterError` naming the variables if none.
+
+        Parameters
+        ----------
+        var : str
+            The variable's name.
+
+        Returns
+        -------
+        fmpy.model_description.ScalarVariable
+            The variable.
+        """
         try:
             return self.variables[var]
         except KeyError:
@@ -154,7 +165,22 @@ class FmuInstance:
                               f"{sorted(self.variables)}") from None
 
     def set_value(self, var: str, value: Any) -> None:
-        """Set one variable by name (any type; fmpy's wrappers: not for the hot path)."""
+        """Set one variable by name (any type; fmpy's wrappers: not for the hot path).
+
+        Parameters
+        ----------
+        var : str
+            The variable's name.
+        value : Any
+            The value (converted to the variable's FMI type).
+
+        Raises
+        ------
+        MasterError
+            If the component has no such variable.
+        FMICallException
+            If the FMU refuses the value.
+        """
         v = self.variable(var)
         vr = [v.valueReference]
         self._out_fresh = False
@@ -170,7 +196,23 @@ class FmuInstance:
             raise MasterError(f"{self.name}.{var}: unsupported type {v.type}")
 
     def get_value(self, var: str) -> Any:
-        """Get one variable by name (any type; fmpy's wrappers: not for the hot path)."""
+        """Get one variable by name (any type; fmpy's wrappers: not for the hot path).
+
+        Parameters
+        ----------
+        var : str
+            The variable's name.
+
+        Returns
+        -------
+        float or int or bool or str
+            The value, in the variable's FMI type.
+
+        Raises
+        ------
+        MasterError
+            If the component has no such variable.
+        """
         v = self.variable(var)
         vr = [v.valueReference]
         if v.type == "Real":
@@ -183,7 +225,23 @@ class FmuInstance:
         return s.decode() if isinstance(s, bytes) else s
 
     def real_refs(self, names: Sequence[str]) -> list[int]:
-        """The value references of Real variables; raises :class:`MasterError` for another type."""
+        """The value references of Real variables; raises :class:`MasterError` for another type.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Variable names.
+
+        Returns
+        -------
+        list of int
+            Their value references, in order.
+
+        Raises
+        ------
+        MasterError
+            For an unknown variable or one that is not Real.
+        """
         out = []
         for n in names:
             v = self.variable(n)
@@ -207,11 +265,43 @@ class FmuInstance:
 
     # -- batched values -------------------------------------------------------------------
     def real_batch(self, names: Sequence[str]) -> ValueBatch:
-        """A reusable batch of Real variables for :meth:`get_reals` / :meth:`set_reals`."""
+        """A reusable batch of Real variables for :meth:`get_reals` / :meth:`set_reals`.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Real variable names.
+
+        Returns
+        -------
+        ValueBatch
+            The batch.
+
+        Raises
+        ------
+        MasterError
+            For an unknown variable or one that is not Real.
+        """
         return ValueBatch(names, self.real_refs(names))
 
     def set_exchange_outputs(self, names: Sequence[str]) -> dict[str, int]:
-        """Declare the outputs :meth:`outputs` reads in one call; returns name -> position."""
+        """Declare the outputs :meth:`outputs` reads in one call; returns name -> position.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Real output names (duplicates kept once).
+
+        Returns
+        -------
+        dict of str to int
+            Name -> position in the batch.
+
+        Raises
+        ------
+        MasterError
+            For an unknown variable or one that is not Real.
+        """
         uniq = list(dict.fromkeys(names))
         self._out = self.real_batch(uniq) if uniq else None
         self._out_pos = {n: i for i, n in enumerate(uniq)}
@@ -231,7 +321,23 @@ class FmuInstance:
         self._out_fresh = False
 
     def get_reals(self, batch: ValueBatch):
-        """One fmi2GetReal of ``batch`` into ``batch.values`` (returned)."""
+        """One fmi2GetReal of ``batch`` into ``batch.values`` (returned).
+
+        Parameters
+        ----------
+        batch : ValueBatch
+            A batch of :meth:`real_batch`.
+
+        Returns
+        -------
+        ctypes array
+            ``batch.values``.
+
+        Raises
+        ------
+        RunStopped
+            If the FMU returns an error or fatal status.
+        """
         t0 = _perf()
         status = self._get_real(self._c, batch.vrs, batch.n, batch.values)
         self.time_exchange_s += _perf() - t0
@@ -241,7 +347,18 @@ class FmuInstance:
         return batch.values
 
     def set_reals(self, batch: ValueBatch) -> None:
-        """One fmi2SetReal of ``batch.values``."""
+        """One fmi2SetReal of ``batch.values``.
+
+        Parameters
+        ----------
+        batch : ValueBatch
+            A batch of :meth:`real_batch` with the values to set.
+
+        Raises
+        ------
+        RunStopped
+            If the FMU returns an error or fatal status.
+        """
         t0 = _perf()
         status = self._set_real(self._c, batch.vrs, batch.n, batch.values)
         self.time_exchange_s += _perf() - t0
@@ -252,7 +369,23 @@ class FmuInstance:
 
     def reader(self, names: Sequence[str]) -> Callable[[], list[float]]:
         """A function returning the current values of ``names`` (Real, Integer, Boolean) as
-        floats, in order, with one FMI call per type (for result rows)."""
+        floats, in order, with one FMI call per type (for result rows).
+
+        Parameters
+        ----------
+        names : sequence of str
+            Variable names (Real, Integer, Enumeration or Boolean).
+
+        Returns
+        -------
+        callable
+            ``read() -> list of float``; it raises :class:`RunStopped` on an FMU error.
+
+        Raises
+        ------
+        MasterError
+            For an unknown variable or one of another type.
+        """
         groups: dict[str, list[tuple[int, str]]] = {}
         for j, n in enumerate(names):
             t = self.variable(n).type
@@ -296,7 +429,25 @@ class FmuInstance:
 
     # -- stepping -------------------------------------------------------------------------
     def do_step(self, t_s: float, h_s: float) -> bool:
-        """One doStep; False on fmi2Discard, raises RunStopped on error or fatal."""
+        """One doStep; False on fmi2Discard, raises RunStopped on error or fatal.
+
+        Parameters
+        ----------
+        t_s : float
+            Start of the step [s].
+        h_s : float
+            Step [s].
+
+        Returns
+        -------
+        bool
+            True if the step was taken, False on fmi2Discard.
+
+        Raises
+        ------
+        RunStopped
+            On an error or fatal status.
+        """
         t0 = _perf()
         status = self._do_step(self._c, t_s, h_s, self.no_set_state_prior)
         self.time_do_step_s += _perf() - t0
@@ -326,7 +477,18 @@ class FmuInstance:
         return state
 
     def set_state(self, state: c_void_p) -> None:
-        """fmi2SetFMUstate: restore ``state``."""
+        """fmi2SetFMUstate: restore ``state``.
+
+        Parameters
+        ----------
+        state : ctypes.c_void_p
+            A state of fmi2GetFMUstate.
+
+        Raises
+        ------
+        RunStopped
+            If the FMU returns an error or fatal status.
+        """
         t0 = _perf()
         status = self._set_state(self._c, state)
         self.time_state_s += _perf() - t0
@@ -336,7 +498,18 @@ class FmuInstance:
             self._failed("fmi2SetFMUstate", status)
 
     def free_state(self, state: c_void_p) -> None:
-        """fmi2FreeFMUstate of ``state``."""
+        """fmi2FreeFMUstate of ``state``.
+
+        Parameters
+        ----------
+        state : ctypes.c_void_p
+            A state of fmi2GetFMUstate (not to be used afterwards).
+
+        Raises
+        ------
+        RunStopped
+            If the FMU returns an error or fatal status.
+        """
         t0 = _perf()
         status = self._free_state(self._c, byref(state))
         self.time_state_s += _perf() - t0

@@ -88,6 +88,25 @@ class Connection:
 
     @classmethod
     def parse(cls, src: str, dst: str) -> "Connection":
+        """The connection ``src`` -> ``dst`` from ``"instance.variable"`` names.
+
+        Parameters
+        ----------
+        src : str
+            The source, ``instance.output``.
+        dst : str
+            The target, ``instance.input``.
+
+        Returns
+        -------
+        Connection
+            The connection.
+
+        Raises
+        ------
+        MasterError
+            If an end has no ``.``.
+        """
         try:
             s, sv = src.split(".", 1)
             d, dv = dst.split(".", 1)
@@ -243,7 +262,18 @@ class Master:
         results are discarded by the restore, and the monitored values do not depend on
         them.  In the project's loop (actuator, plant, controller; the plant's outputs
         monitored) the controller is left out: 1 of the 3 controller steps and its restore
-        per accepted step, with the same results bit for bit."""
+        per accepted step, with the same results bit for bit.
+
+        Parameters
+        ----------
+        owners : set of str
+            The components whose outputs are monitored.
+
+        Returns
+        -------
+        list of str
+            The components, in exchange order.
+        """
         if self.options.exchange == "jacobi":
             return [n for n in self.order if n in owners]
         pos = {n: i for i, n in enumerate(self.order)}
@@ -263,7 +293,18 @@ class Master:
         zero-order hold over the whole step; their state at the middle is saved), and the
         halves start their second half from that state.  In the project's loop: the plant,
         whose integration per accepted step falls from 2 H to 1.5 H.  Jacobi exchange: none
-        (a restored middle state would show its outputs to the first half of the others)."""
+        (a restored middle state would show its outputs to the first half of the others).
+
+        Parameters
+        ----------
+        estimate : set of str
+            The components of the estimate (:meth:`estimate_components`).
+
+        Returns
+        -------
+        list of str
+            The components, in exchange order.
+        """
         if self.options.exchange == "jacobi":
             return []
         pos = {n: i for i, n in enumerate(self.order)}
@@ -406,7 +447,24 @@ class Master:
         """Set parameters and start values, then leave initialization FMU by FMU in exchange
         order; before each leaves, its connected inputs and its *initial links* (``(source,
         output, target, parameter)``: e.g. the plant's trim elevator -> the actuator's initial
-        position) are set from the FMUs already initialized.  Finally every input is set."""
+        position) are set from the FMUs already initialized.  Finally every input is set.
+
+        Parameters
+        ----------
+        start_values : dict, optional
+            Component -> {variable: value} set before initialization.
+        stop_time_s : float, optional
+            The experiment's stop time [s] (given to setupExperiment).
+        initial_links : sequence of tuple of str
+            ``(source, output, target, parameter)`` links.
+
+        Raises
+        ------
+        MasterError
+            For start values of an unknown component.
+        RunStopped
+            If an FMU refuses a value or fails to initialize.
+        """
         start_values = start_values or {}
         for name in start_values:
             if name not in self.instances:
@@ -457,12 +515,43 @@ class Master:
         inst.set_reals(batch)
 
     def set_input(self, name: str, var: str, value: Any) -> None:
-        """Set a scenario-driven input (not a connection target)."""
+        """Set a scenario-driven input (not a connection target).
+
+        Parameters
+        ----------
+        name : str
+            The component.
+        var : str
+            The input.
+        value : Any
+            The value (converted to the variable's FMI type).
+
+        Raises
+        ------
+        MasterError
+            If the component has no such variable.
+        """
         self.instances[name].set_value(var, value)
 
     def reader(self, columns: Sequence[str]) -> Callable[[], list[float]]:
         """A function returning the current values of ``columns`` (``"instance.variable"``,
-        Real/Integer/Boolean) as floats, with one FMI call per FMU and type."""
+        Real/Integer/Boolean) as floats, with one FMI call per FMU and type.
+
+        Parameters
+        ----------
+        columns : sequence of str
+            ``"instance.variable"`` names.
+
+        Returns
+        -------
+        callable
+            ``read() -> list of float``.
+
+        Raises
+        ------
+        MasterError
+            For an unknown component or variable, or one of another type.
+        """
         parts: dict[str, list[tuple[int, str]]] = {}
         for j, col in enumerate(columns):
             inst, _, var = col.partition(".")
@@ -553,6 +642,26 @@ class Master:
         restarted: 0.003 deg, for 8 more steps).
         Raises :class:`RunStopped` with the reason when the run cannot go on; the master's
         time is the last accepted one.
+
+        Parameters
+        ----------
+        stop_time_s : float
+            End of the run [s].
+        stops_s : sequence of float, optional
+            Times to land on [s] (output times).
+        on_step : callable, optional
+            ``on_step(t_end_s, h_s, accepted)``.
+        before_step : callable, optional
+            ``before_step(t_s)``.
+        events_s : sequence of float, optional
+            Times of discontinuous input changes [s].
+
+        Raises
+        ------
+        RuntimeError
+            If :meth:`initialize` was not called.
+        RunStopped
+            When the run cannot go on (the master's time is the last accepted one).
         """
         if not self._initialized:
             raise RuntimeError("Master.run: call initialize() first")
@@ -621,7 +730,22 @@ class Master:
 
     def advance(self, h_s: float) -> None:
         """One macro step of ``h_s`` (rounded to ticks) with the chosen exchange and no error
-        control (a fixed step); raises :class:`RunStopped` on a discard."""
+        control (a fixed step); raises :class:`RunStopped` on a discard.
+
+        Parameters
+        ----------
+        h_s : float
+            The step [s], at least one tick (1 ns).
+
+        Raises
+        ------
+        RuntimeError
+            If :meth:`initialize` was not called.
+        MasterError
+            For a step shorter than one tick.
+        RunStopped
+            On a discard or an FMU error.
+        """
         if not self._initialized:
             raise RuntimeError("Master.advance: call initialize() first")
         step = to_ticks(h_s)
