@@ -67,6 +67,21 @@ class Plan:
     scenario_model: dict
 
     def to_json(self, source: str, digest: str) -> dict:
+        """The plan as the JSON data of ``plan.json``.
+
+        Parameters
+        ----------
+        source : str
+            The scenario file.
+        digest : str
+            Its SHA-256.
+
+        Returns
+        -------
+        dict
+            ``format``, the scenario's file and hash, the fingerprint, the seed, the counts, the FMU
+            hashes, the scenario model and each case.
+        """
         return {"format": PLAN_FORMAT, "scenario_file": source, "scenario_sha256": digest,
                 "fingerprint": self.fingerprint, "seed": self.seed, "cases_in_file": self.cases_in_file,
                 "cases": len(self.cases), "fmu_hashes": self.fmu_hashes, "scenario_model": self.scenario_model,
@@ -108,6 +123,11 @@ def _samples(camp: CampaignSpec, n: int) -> np.ndarray:
 def scenario_fingerprint_model(sc: Scenario) -> dict:
     """The validated scenario as JSON data without the settings that do not change a case.
 
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario.
+
     Returns
     -------
     dict
@@ -123,6 +143,21 @@ def scenario_fingerprint_model(sc: Scenario) -> dict:
 
 def sample_plan(sc: Scenario, n_cases: int | None = None, fmu_hashes: dict[str, str] | None = None) -> Plan:
     """Every case of the campaign (the first ``n_cases``, default ``campaign.cases``).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated campaign scenario.
+    n_cases : int, optional
+        Number of cases (default: ``campaign.cases``), >= 1.
+    fmu_hashes : dict of str to str, optional
+        FMU name -> SHA-256 (part of the plan's fingerprint).
+
+    Returns
+    -------
+    Plan
+        The cases (dispersed SI parameter values ``component.parameter`` and noise seeds), the
+        fingerprint, the seed and the FMU hashes.
 
     Raises
     ------

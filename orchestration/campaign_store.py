@@ -30,19 +30,57 @@ VOLATILE_FIELDS = ("wall_time_s", "worker", "started_at", "finished_at")
 # ---------------------------------------------------------------------------------------
 # the campaign folder
 def case_name(case_id: int) -> str:
-    """The name of a case's files and folder (``case_0007``)."""
+    """The name of a case's files and folder (``case_0007``).
+
+    Parameters
+    ----------
+    case_id : int
+        The case number, >= 0.
+
+    Returns
+    -------
+    str
+        The name.
+    """
     return f"case_{case_id:04d}"
 
 
 def jsonable(v):
-    """``default`` of :func:`json.dumps` for numpy scalars (their Python value)."""
+    """``default`` of :func:`json.dumps` for numpy scalars (their Python value).
+
+    Parameters
+    ----------
+    v : object
+        The object json could not convert.
+
+    Returns
+    -------
+    bool or int or float
+        The Python value of a numpy scalar.
+
+    Raises
+    ------
+    TypeError
+        For any other object.
+    """
     if isinstance(v, (np.floating, np.integer, np.bool_)):
         return v.item()
     raise TypeError(f"not JSON: {type(v).__name__}")
 
 
 def json_row(row: dict) -> str:
-    """A case row as one line of strict JSON (a non-finite value is null, read back as NaN)."""
+    """A case row as one line of strict JSON (a non-finite value is null, read back as NaN).
+
+    Parameters
+    ----------
+    row : dict
+        The case row.
+
+    Returns
+    -------
+    str
+        One line of JSON (no newline).
+    """
     return jsonio.dumps(row, default=jsonable)
 
 
@@ -73,6 +111,17 @@ class CampaignStore:
             raise CampaignError(f"{p}: not a readable plan ({exc}); use --restart to start over") from None
 
     def write_plan(self, plan: Plan, source: str, digest: str) -> None:
+        """Write ``plan.json`` (through a temporary file and a rename).
+
+        Parameters
+        ----------
+        plan : Plan
+            The plan.
+        source : str
+            The scenario file.
+        digest : str
+            Its SHA-256.
+        """
         self.dir.mkdir(parents=True, exist_ok=True)
         tmp = self.dir / "plan.json.partial"
         tmp.write_text(json.dumps(plan.to_json(source, digest), indent=1))
@@ -96,7 +145,19 @@ class CampaignStore:
         return rows, bad
 
     def record(self, outcome: dict) -> dict:
-        """Write a finished case: its compact history, its kept files, then its row."""
+        """Write a finished case: its compact history, its kept files, then its row.
+
+        Parameters
+        ----------
+        outcome : dict
+            :func:`~orchestration.campaign_executor.run_case`'s result: ``row``, ``history`` and
+            ``files`` (None: no files kept).
+
+        Returns
+        -------
+        dict
+            The row.
+        """
         row = outcome["row"]
         name = case_name(int(row["case_id"]))
         hist = outcome.get("history") or {}
@@ -121,6 +182,18 @@ class CampaignStore:
         return row
 
     def write_csv(self, rows: dict[int, dict]) -> Path:
+        """Write ``cases.csv`` (through a temporary file and a rename), the rows sorted by case.
+
+        Parameters
+        ----------
+        rows : dict of int to dict
+            Case id -> row.
+
+        Returns
+        -------
+        pathlib.Path
+            The file.
+        """
         cols = table_columns(rows.values())
         p = self.dir / "cases.csv"
         tmp = self.dir / "cases.csv.partial"
@@ -145,6 +218,11 @@ def _csv_cell(v) -> str:
 def table_columns(rows: Iterable[dict]) -> list[str]:
     """The columns of ``cases.csv`` for these rows.
 
+    Parameters
+    ----------
+    rows : iterable of dict
+        The case rows.
+
     Returns
     -------
     list of str
@@ -164,6 +242,11 @@ def table_columns(rows: Iterable[dict]) -> list[str]:
 
 def load_cases(out_dir: str | Path) -> list[dict]:
     """The finished rows of a campaign folder.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The campaign folder.
 
     Returns
     -------

@@ -27,11 +27,34 @@ TICK_S = 1e-9
 
 
 def to_ticks(t_s: float) -> int:
-    """Seconds to ticks (rounded to the nearest tick)."""
+    """Seconds to ticks (rounded to the nearest tick).
+
+    Parameters
+    ----------
+    t_s : float
+        Time [s].
+
+    Returns
+    -------
+    int
+        Ticks of ``TICK_S`` (1 ns).
+    """
     return int(round(t_s / TICK_S))
 
 
 def to_seconds(ticks: int) -> float:
+    """Ticks to seconds.
+
+    Parameters
+    ----------
+    ticks : int
+        Ticks of ``TICK_S`` (1 ns).
+
+    Returns
+    -------
+    float
+        Time [s].
+    """
     return ticks * TICK_S
 
 
@@ -79,6 +102,18 @@ class StepController:
         self.h_max_ticks = to_ticks(params.h_max_s)
 
     def clamp(self, h_ticks: int) -> int:
+        """``h_ticks`` limited to [h_min, h_max] [ticks].
+
+        Parameters
+        ----------
+        h_ticks : int
+            A step [ticks].
+
+        Returns
+        -------
+        int
+            The limited step [ticks].
+        """
         return max(self.h_min_ticks, min(self.h_max_ticks, int(h_ticks)))
 
     def propose(self, err: float, h_ticks: int) -> tuple[bool, int]:
@@ -86,6 +121,20 @@ class StepController:
 
         ``err`` is the weighted RMS of the local error over (atol + rtol |y|): <= 1 accepts.  A
         NaN or infinite error rejects with the strongest shrink.
+
+        Parameters
+        ----------
+        err : float
+            The error estimate.
+        h_ticks : int
+            The step just taken [ticks].
+
+        Returns
+        -------
+        accepted : bool
+            Whether the step is accepted.
+        h_next : int
+            The next step [ticks], within [h_min, h_max].
         """
         p = self.p
         if not math.isfinite(err):
@@ -106,6 +155,27 @@ def weighted_rms(errors, values, rtol, atol) -> float:
 
     ``rtol`` and ``atol`` are either one number for every signal or one per signal (sequences
     as long as ``errors``; per-variable tolerances of the scenario's ``[master.tolerances]``).
+
+    Parameters
+    ----------
+    errors : sequence of float
+        Error estimates of the monitored signals.
+    values : sequence of float
+        The signals' values (same length).
+    rtol : float or sequence of float
+        Relative tolerance(s).
+    atol : float or sequence of float
+        Absolute tolerance(s), in the signals' units.
+
+    Returns
+    -------
+    float
+        The norm (inf where a weight is 0 and the error is not).
+
+    Raises
+    ------
+    ValueError
+        If a tolerance sequence's length differs from that of ``errors``.
     """
     scalar_r, scalar_a = isinstance(rtol, (int, float)), isinstance(atol, (int, float))
     if not (scalar_r and scalar_a):
@@ -127,7 +197,22 @@ def weighted_rms(errors, values, rtol, atol) -> float:
 
 def next_stop(t_ticks: int, h_ticks: int, stops: list[int]) -> int:
     """The end of a step of ``h_ticks`` from ``t_ticks`` clipped to the next stop point (events,
-    output points, stop time) after ``t_ticks``; ``stops`` sorted ascending."""
+    output points, stop time) after ``t_ticks``; ``stops`` sorted ascending.
+
+    Parameters
+    ----------
+    t_ticks : int
+        Start of the step [ticks].
+    h_ticks : int
+        Step [ticks].
+    stops : list of int
+        Stop points [ticks], ascending.
+
+    Returns
+    -------
+    int
+        End of the step [ticks].
+    """
     end = t_ticks + h_ticks
     k = bisect_right(stops, t_ticks)  # the first stop after t_ticks
     return min(end, stops[k]) if k < len(stops) else end
@@ -158,7 +243,20 @@ def default_monitored(connections, feeds_through) -> list[str]:
     signals make reaches the states they drive, where the norm sees it.  If no source
     qualifies, the sources that do not feed through are monitored, else every source (the
     zero-dynamics loop: the controller feeds the plant directly).  The result is sorted (the
-    order of the terms of the norm)."""
+    order of the terms of the norm).
+
+    Parameters
+    ----------
+    connections : iterable of tuple of str
+        ``(source, target)`` pairs.
+    feeds_through : callable
+        ``feeds_through(source) -> bool``.
+
+    Returns
+    -------
+    list of str
+        The monitored sources, sorted.
+    """
     conns = list(connections)
     sources = sorted({s for s, _ in conns})
     states = [s for s in sources if not feeds_through(s)]

@@ -91,7 +91,18 @@ class Command:
     gamma_rate_rad_s: float = 0.0
 
     def at(self, t: float) -> tuple[float, float]:
-        """(M_r, gamma_r) at time ``t`` (>= ``time_s``)."""
+        """(M_r, gamma_r) at time ``t`` (>= ``time_s``).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        tuple of float
+            M_r [-] and gamma_r [rad], ramped at the command's rates from ``time_s`` on.
+        """
         dt = t - self.time_s
         return self.mach + self.mach_rate_1_s * dt, self.gamma_rad + self.gamma_rate_rad_s * dt
 
@@ -178,7 +189,18 @@ class ClosedLoop:
         self.last_output = None
 
     def command(self, t: float) -> Command:
-        """The command in force at time ``t`` [s] (the last one at or before it)."""
+        """The command in force at time ``t`` [s] (the last one at or before it).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        Command
+            The command (before the first one: the case's start Mach, gamma 0).
+        """
         cmd = Command(0.0, self.case.mach0, 0.0)
         for c in self._cmds:
             if c.time_s <= t:
@@ -200,7 +222,19 @@ class ClosedLoop:
 
     def measurement(self, z: np.ndarray):
         """What a stateful controller measures at z (the plant's outputs and the actuator
-        positions, limited to their travel as the plant sees them)."""
+        positions, limited to their travel as the plant sees them).
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            Closed-loop state: plant (11), elevator [rad] and fuel-to-air ratio positions, then the
+            controller's states (if any).
+
+        Returns
+        -------
+        Measurement
+            M [-], gamma, alpha [rad], Q [rad/s], h [m], eta [m], and the actuator positions.
+        """
         from ..control.limit_aware import Measurement
         x = z[:N_STATES]
         a = self.plant.atmosphere_state(float(x[_S.ALTITUDE]))[3]
@@ -211,7 +245,23 @@ class ClosedLoop:
                            (float(x[_S.ETA1]), float(x[_S.ETA2]), float(x[_S.ETA3])), de, phi)
 
     def control(self, t: float, z: np.ndarray, cmd: Command | None = None):
-        """The Mach number and the controller's output at time ``t`` [s] and state ``z``."""
+        """The Mach number and the controller's output at time ``t`` [s] and state ``z``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        z : numpy.ndarray
+            Closed-loop state: plant (11), elevator [rad] and fuel-to-air ratio positions, then the
+            controller's states (if any).
+        cmd : Command, optional
+            The command (default: the one in force at ``t``).
+
+        Returns
+        -------
+        tuple
+            ``(M [-], the law's output)``.
+        """
         cmd = cmd or self.command(t)
         if self.n_controller:
             out, _ = self.controller_rhs(z, cmd, t)
@@ -227,7 +277,23 @@ class ClosedLoop:
         return mach, out
 
     def controller_rhs(self, z: np.ndarray, cmd: Command, t: float):
-        """A stateful controller's output and state derivative at z."""
+        """A stateful controller's output and state derivative at z.
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            Closed-loop state: plant (11), elevator [rad] and fuel-to-air ratio positions, then the
+            controller's states (if any).
+        cmd : Command
+            The command in force.
+        t : float
+            Time [s] (the command's ramp).
+
+        Returns
+        -------
+        tuple
+            ``(LimitAwareOutput, the controller's state derivative)``.
+        """
         self.controller.set_state_vector(z[N_Z:])
         out, zc_dot = self.controller.rhs(self.measurement(z), *cmd.at(t))
         self.last_output = out
@@ -236,6 +302,26 @@ class ClosedLoop:
     def rhs(self, t: float, z: np.ndarray, cmd: Command) -> np.ndarray:
         """The closed loop's state derivative at time ``t`` [s] and state ``z`` (plant, actuators,
         controller).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        z : numpy.ndarray
+            Closed-loop state: plant (11), elevator [rad] and fuel-to-air ratio positions, then the
+            controller's states (if any).
+        cmd : Command
+            The command in force.
+
+        Returns
+        -------
+        numpy.ndarray
+            dz/dt, the shape of ``z``.
+
+        Raises
+        ------
+        EnvelopeError, InputLimitError, OutOfDomainError
+            Where the plant leaves its domain (when it checks it).
         """
         self.evaluations += 1
         self.last_t = t
@@ -291,7 +377,27 @@ _CONTROLLER_COLUMNS = ("mach_ref_shaped", "gamma_ref_shaped_rad", "d_mach_1_s", 
 def with_trim_offset(case: ReferenceCase, law, params: VehicleParameters | None = None):
     """``law`` with the trim offset solved at the case's trim
     (:func:`hsv_components.control.trim_offset.solve_trim_offset`), as the controller FMU's
-    ``trim_offset`` option solves it at initialization."""
+    ``trim_offset`` option solves it at initialization.
+
+    Parameters
+    ----------
+    case : ReferenceCase
+        The case (its start and first command).
+    law : ImcController
+        The law as designed.
+    params : VehicleParameters, optional
+        The plant's parameters (default: the calibrated record).
+
+    Returns
+    -------
+    TrimOffsetImc
+        The law with its trim offset.
+
+    Raises
+    ------
+    ValueError
+        If the offset cannot be solved (see :func:`solve_trim_offset`).
+    """
     from ..control.trim_offset import solve_trim_offset
     loop = ClosedLoop(case, params, law)
     z = loop.initial_state()
@@ -459,6 +565,27 @@ def simulate(case: ReferenceCase, method: str = DEFAULT_METHOD, params: VehicleP
 
     ``method``: one of :data:`PROJECT_METHODS` (the plants' error-controlled pairs, default
     ``"dopri54"``) or :data:`SCIPY_METHODS` (scipy ``solve_ivp``, the cross-check).
+
+    Parameters
+    ----------
+    case : ReferenceCase
+        The case.
+    method : str, optional
+        The integrator.
+    params : VehicleParameters, optional
+        The plant's parameters (default: the calibrated record).
+    controller : optional
+        The control law (default: the one the case builds).
+
+    Returns
+    -------
+    ReferenceResult
+        Time histories on the case's output grid (SI), the stop reason and the statistics.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``method``.
     """
     if method not in PROJECT_METHODS and method not in SCIPY_METHODS:
         raise ValueError(f"simulate: method={method!r} is not allowed; the project's integrators "
@@ -510,7 +637,24 @@ def simulate(case: ReferenceCase, method: str = DEFAULT_METHOD, params: VehicleP
 
 # ---------------------------------------------------------------------------------------
 def settle_time(t: np.ndarray, err: np.ndarray, band: float, t_from: float = 0.0) -> float:
-    """First time after ``t_from`` from which |err| stays below ``band`` to the end (nan if never)."""
+    """First time after ``t_from`` from which |err| stays below ``band`` to the end (nan if never).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times [s], ascending.
+    err : numpy.ndarray
+        Error, the same shape.
+    band : float
+        Band on |err|, in the unit of ``err``.
+    t_from : float, optional
+        Start of the search [s].
+
+    Returns
+    -------
+    float
+        Settling time [s] (absolute, not relative to ``t_from``), or NaN.
+    """
     sel = t >= t_from
     tt, ee = t[sel], np.abs(err[sel])
     outside = np.nonzero(ee >= band)[0]
@@ -521,7 +665,20 @@ def settle_time(t: np.ndarray, err: np.ndarray, band: float, t_from: float = 0.0
 
 
 def tracking_metrics(res: ReferenceResult) -> dict:
-    """Settling of M (0.01) and gamma (0.01 deg) per command, limit occupancy, NMP extrema."""
+    """Settling of M (0.01) and gamma (0.01 deg) per command, limit occupancy, NMP extrema.
+
+    Parameters
+    ----------
+    res : ReferenceResult
+        The result of :func:`simulate`.
+
+    Returns
+    -------
+    dict
+        ``stop_reason``, ``completed`` and ``phases``: per command, settling times [s], end
+        errors (M; gamma in deg), time at the throttle and elevator limits [s], gamma extrema
+        [deg] and the peak alpha error [deg].
+    """
     t = res.t
     g = res.gamma_rad
     alpha = res.z[:, _S.ALPHA]
@@ -552,7 +709,24 @@ def tracking_metrics(res: ReferenceResult) -> dict:
 
 
 def compare(a: ReferenceResult, b: ReferenceResult) -> dict:
-    """Largest differences of M, gamma [deg] and alpha [deg] on the common output times."""
+    """Largest differences of M, gamma [deg] and alpha [deg] on the common output times.
+
+    Parameters
+    ----------
+    a, b : ReferenceResult
+        The two results.
+
+    Returns
+    -------
+    dict
+        ``samples``, ``max_abs_mach``, ``max_abs_gamma_deg`` [deg], ``max_abs_alpha_deg``
+        [deg] and the two ``methods``.
+
+    Raises
+    ------
+    ValueError
+        If the output times differ (beyond 1e-9 s) or one result is empty.
+    """
     n = min(a.t.size, b.t.size)
     if n == 0 or not np.allclose(a.t[:n], b.t[:n], rtol=0.0, atol=1e-9):
         raise ValueError("compare: the two results have no common output grid")
@@ -568,7 +742,21 @@ def compare(a: ReferenceResult, b: ReferenceResult) -> dict:
 def nonminimum_phase_start(res: ReferenceResult, window_s: float = 5.0) -> dict:
     """Signed extrema of the first seconds after the first command (thesis Fig. 4.9): the
     elevator's first move, the pitch rate's first extremum and the flight-path angle's first
-    excursions, with their times."""
+    excursions, with their times.
+
+    Parameters
+    ----------
+    res : ReferenceResult
+        The result of :func:`simulate`.
+    window_s : float, optional
+        Window from t = 0 [s].
+
+    Returns
+    -------
+    dict
+        Elevator change [deg], pitch rate peak [deg/s] and gamma change extrema [deg] relative
+        to the start, each with its time [s].
+    """
     sel = res.t <= window_s
     t = res.t[sel]
     de = res.z[sel, N_STATES] - res.z[0, N_STATES]
@@ -586,7 +774,23 @@ def nonminimum_phase_start(res: ReferenceResult, window_s: float = 5.0) -> dict:
 
 
 def command_response(res: ReferenceResult, command_time_s: float, window_s: float = 10.0) -> dict:
-    """Signed flight-path extrema in the window after a command (thesis Fig. 4.8)."""
+    """Signed flight-path extrema in the window after a command (thesis Fig. 4.8).
+
+    Parameters
+    ----------
+    res : ReferenceResult
+        The result of :func:`simulate`.
+    command_time_s : float
+        Time of the command [s].
+    window_s : float, optional
+        Window after the command [s].
+
+    Returns
+    -------
+    dict
+        Gamma change extrema [deg] relative to the window's start and their times after the
+        command [s].
+    """
     sel = (res.t >= command_time_s) & (res.t <= command_time_s + window_s)
     t = res.t[sel]
     g = res.gamma_rad[sel] - res.gamma_rad[sel][0]
@@ -613,7 +817,24 @@ def thesis_mach_tracking(variant: str = "exact", gains=None, output_interval_s: 
                          limit_aware: bool = True) -> ReferenceCase:
     """Table 4.2 start, M_r 8.89 -> 10.5 at 0 s -> 9.5 at :data:`THESIS_SWITCH_S`, gamma_r 0;
     by default with the limit-aware law (the controller FMU's default), ``limit_aware=False``:
-    the thesis's law alone."""
+    the thesis's law alone.
+
+    Parameters
+    ----------
+    variant : {"thesis", "exact"}, optional
+        Variant of the thesis's law.
+    gains : tuple of float, optional
+        The law's gains (None: the controller's defaults).
+    output_interval_s : float, optional
+        Output interval [s].
+    limit_aware : bool, optional
+        Whether the limit-aware law is used.
+
+    Returns
+    -------
+    ReferenceCase
+        The case.
+    """
     return ReferenceCase("thesis_mach_tracking", commands=(Command(0.0, 10.5), Command(THESIS_SWITCH_S, 9.5)),
                          stop_time_s=THESIS_STOP_S, output_interval_s=output_interval_s, gains=gains,
                          variant=variant, limit_aware=limit_aware)
@@ -623,14 +844,35 @@ def thesis_gains_case(variant: str = "exact", mach_ref: float = 8.9) -> Referenc
     """The Table 4.2 start with the Table 4.3 gains (1, 7, 1, 4), 60 s, and a Mach command small
     enough to keep the throttle off its limit (0.01 above trim): the unsaturated loop, whose
     linearization the gain check finds unstable.  (With the 10.5 command the throttle saturates,
-    step 1 drops the Mach row, and the remaining loop happens to be stable for these gains.)"""
+    step 1 drops the Mach row, and the remaining loop happens to be stable for these gains.)
+
+    Parameters
+    ----------
+    variant : {"thesis", "exact"}, optional
+        Variant of the thesis's law.
+    mach_ref : float, optional
+        The Mach command [-].
+
+    Returns
+    -------
+    ReferenceCase
+        The case.
+    """
     from ..control.imc import TABLE_4_3
     return ReferenceCase("thesis_gains", commands=(Command(0.0, mach_ref),), stop_time_s=60.0,
                          output_interval_s=0.02, gains=tuple(TABLE_4_3), variant=variant)
 
 
 def save_result(res: ReferenceResult, path) -> None:
-    """Time histories to a compressed .npz with named columns (SI)."""
+    """Time histories to a compressed .npz with named columns (SI).
+
+    Parameters
+    ----------
+    res : ReferenceResult
+        The result of :func:`simulate`.
+    path : str or path-like
+        The output file (numpy adds ``.npz`` when missing).
+    """
     from ..state import STATE_NAMES
     np.savez_compressed(path, t_s=res.t, z=res.z, columns=np.array(list(STATE_NAMES) + [
         "elevator_position_rad", "fuel_air_ratio_position"]), mach=res.mach, mach_ref=res.mach_ref,

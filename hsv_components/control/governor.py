@@ -169,19 +169,74 @@ class CommandGovernor:
 
     @staticmethod
     def initial_state(mach_ref: float, gamma_ref: float, altitude_m: float) -> list[float]:
-        """The filter at rest on the given references, the track at the altitude."""
+        """The filter at rest on the given references, the track at the altitude.
+
+        Parameters
+        ----------
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+        altitude_m : float
+            Geometric altitude [m].
+
+        Returns
+        -------
+        list of float
+            ``[M_s, 0, gamma_s, 0, h_r]``.
+        """
         return [float(mach_ref), 0.0, float(gamma_ref), 0.0, float(altitude_m)]
 
     def gamma_for_law(self, state, altitude_m: float, velocity_m_s: float) -> float:
         """The flight-path reference the law tracks: ``gamma_s`` plus the altitude track's
-        correction (step 4)."""
+        correction (step 4).
+
+        Parameters
+        ----------
+        state : sequence of float
+            The governor state ``[M_s, M_s_dot, gamma_s, gamma_s_dot, h_r]`` ([-], [1/s], [rad],
+            [rad/s], [m]).
+        altitude_m : float
+            Measured geometric altitude [m].
+        velocity_m_s : float
+            Airspeed [m/s], > 0.
+
+        Returns
+        -------
+        float
+            The flight-path angle reference [rad].
+        """
         return governor_gamma_for_law(self.settings.altitude_hold_gain_1_s,
                                       self.settings.altitude_hold_limit_rad, state[2], state[4],
                                       altitude_m, velocity_m_s)
 
     def targets(self, mach_ref: float, gamma_ref: float, mach: float, altitude_m: float,
                 velocity_m_s: float) -> tuple[float, float, int, float]:
-        """The limited commands ``(M_c, gamma_c, flags, ceiling_m)`` (steps 1 and 2)."""
+        """The limited commands ``(M_c, gamma_c, flags, ceiling_m)`` (steps 1 and 2).
+
+        Parameters
+        ----------
+        mach_ref : float
+            Mach reference [-].
+        gamma_ref : float
+            Flight-path angle reference [rad].
+        mach : float
+            Measured Mach number [-] (the ceiling is looked up there).
+        altitude_m : float
+            Measured geometric altitude [m].
+        velocity_m_s : float
+            Airspeed [m/s], > 0.
+
+        Returns
+        -------
+        tuple
+            ``(M_c [-], gamma_c [rad], flags (int), ceiling [m], inf without one)``.
+
+        Raises
+        ------
+        EnvelopeError
+            From the ceiling lookup, for a Mach outside its table.
+        """
         s = self.settings
         has_ceiling = s.altitude_protection and self.ceiling_m is not None
         ceiling = self.ceiling_m(mach) if has_ceiling else math.inf
@@ -197,20 +252,74 @@ class CommandGovernor:
 
     def derivatives(self, state, mach_c: float, gamma_c: float, velocity_m_s: float
                     ) -> tuple[list[float], int]:
-        """``(s_dot, rate flags)`` for the limited commands (steps 3 and 4)."""
+        """``(s_dot, rate flags)`` for the limited commands (steps 3 and 4).
+
+        Parameters
+        ----------
+        state : sequence of float
+            The governor state ``[M_s, M_s_dot, gamma_s, gamma_s_dot, h_r]`` ([-], [1/s], [rad],
+            [rad/s], [m]).
+        mach_c : float
+            Limited Mach command [-].
+        gamma_c : float
+            Limited flight-path angle command [rad].
+        velocity_m_s : float
+            Airspeed [m/s].
+
+        Returns
+        -------
+        tuple
+            The five state derivatives and the rate flags (int).
+        """
         d0, d1, d2, d3, d4, fl = governor_rates(self._g, state[0], state[1], state[2], state[3],
                                                 state[4], mach_c, gamma_c, velocity_m_s)
         return [d0, d1, d2, d3, d4], fl
 
     def at_rest(self, state, mach_c: float, gamma_c: float) -> bool:
-        """The filter sits on its targets (only the track moves, at a constant rate)."""
+        """The filter sits on its targets (only the track moves, at a constant rate).
+
+        Parameters
+        ----------
+        state : sequence of float
+            The governor state ``[M_s, M_s_dot, gamma_s, gamma_s_dot, h_r]`` ([-], [1/s], [rad],
+            [rad/s], [m]).
+        mach_c : float
+            Limited Mach command [-].
+        gamma_c : float
+            Limited flight-path angle command [rad].
+
+        Returns
+        -------
+        bool
+            True at rest.
+        """
         return (state[0] == mach_c and state[2] == gamma_c and state[1] == 0.0
                 and state[3] == 0.0)
 
     def advance(self, state, mach_c: float, gamma_c: float, h_s: float, velocity_m_s: float
                 ) -> tuple[list[float], int]:
         """``(state after h_s, rate flags at its end)`` with the limited commands and the speed
-        held (Heun substeps of at most ``substep_s``)."""
+        held (Heun substeps of at most ``substep_s``).
+
+        Parameters
+        ----------
+        state : sequence of float
+            The governor state ``[M_s, M_s_dot, gamma_s, gamma_s_dot, h_r]`` ([-], [1/s], [rad],
+            [rad/s], [m]).
+        mach_c : float
+            Limited Mach command [-].
+        gamma_c : float
+            Limited flight-path angle command [rad].
+        h_s : float
+            Interval [s] (nothing happens for h_s <= 0).
+        velocity_m_s : float
+            Airspeed [m/s].
+
+        Returns
+        -------
+        tuple
+            The state after ``h_s`` (list of 5 floats) and the rate flags (int).
+        """
         s0, s1, s2, s3, s4, fl = governor_advance(self._g, self.settings.substep_s, state[0],
                                                   state[1], state[2], state[3], state[4], mach_c,
                                                   gamma_c, h_s, velocity_m_s)
@@ -223,7 +332,28 @@ class CommandGovernor:
 # (k_p, k_v, gamma rate, gamma accel, Mach rate, Mach accel, k_h).
 # ----------------------------------------------------------------------------------------
 def governor_gamma_for_law(hold_gain_1_s, hold_limit_rad, gamma_s, h_r, altitude_m, velocity_m_s):
-    """``gamma_s`` plus the altitude track's correction, limited (step 4)."""
+    """``gamma_s`` plus the altitude track's correction, limited (step 4).
+
+    Parameters
+    ----------
+    hold_gain_1_s : float
+        Altitude-hold gain [1/s] (0: no correction).
+    hold_limit_rad : float
+        Largest correction [rad].
+    gamma_s : float
+        Shaped flight-path angle [rad].
+    h_r : float
+        Altitude track [m].
+    altitude_m : float
+        Measured geometric altitude [m].
+    velocity_m_s : float
+        Airspeed [m/s], > 0.
+
+    Returns
+    -------
+    float
+        gamma_s + clip(k (h_r - h) / V, -limit, limit) [rad].
+    """
     if hold_gain_1_s == 0.0:
         return gamma_s
     corr = hold_gain_1_s * (h_r - altitude_m) / velocity_m_s
@@ -235,7 +365,22 @@ def governor_gamma_for_law(hold_gain_1_s, hold_limit_rad, gamma_s, h_r, altitude
 
 
 def climb_rate_limit(kh, decel_m_s2, dh):
-    """hdot_max(dh) [m/s] towards a limit dh away (negative: beyond it)."""
+    """hdot_max(dh) [m/s] towards a limit dh away (negative: beyond it).
+
+    Parameters
+    ----------
+    kh : float
+        Altitude gain [1/s].
+    decel_m_s2 : float
+        Vertical deceleration available [m/s^2].
+    dh : float
+        Distance to the limit [m].
+
+    Returns
+    -------
+    float
+        min(kh dh, sqrt(2 decel dh)) [m/s] for dh > 0, kh dh otherwise.
+    """
     lin = kh * dh
     if dh <= 0.0:
         return lin
@@ -246,7 +391,42 @@ def climb_rate_limit(kh, decel_m_s2, dh):
 def governor_limit_commands(mach_lo, mach_hi, protection, has_ceiling, ceiling_m, floor_m, kh,
                             decel_m_s2, mach_ref, gamma_ref, altitude_m, velocity_m_s):
     """Steps 1 and 2: ``(M_c, gamma_c, flags)`` with the ceiling ``ceiling_m`` at the measured
-    Mach (used when ``protection`` and ``has_ceiling``)."""
+    Mach (used when ``protection`` and ``has_ceiling``).
+
+    Parameters
+    ----------
+    mach_lo, mach_hi : float
+        Mach command range [-].
+    protection : bool
+        Whether the ceiling and floor protection acts.
+    has_ceiling : bool
+        Whether there is a ceiling.
+    ceiling_m : float
+        The ceiling at the measured Mach [m].
+    floor_m : float
+        The floor altitude [m].
+    kh : float
+        Altitude gain [1/s].
+    decel_m_s2 : float
+        Vertical deceleration available [m/s^2].
+    mach_ref : float
+        Mach reference [-].
+    gamma_ref : float
+        Flight-path angle reference [rad].
+    altitude_m : float
+        Measured geometric altitude [m].
+    velocity_m_s : float
+        Airspeed [m/s], > 0.
+
+    Returns
+    -------
+    mach_c : float
+        The limited Mach command [-].
+    gamma_c : float
+        The limited flight-path angle command [rad].
+    flags : int
+        :class:`GovernorFlag` bits (Mach limited, ceiling, floor).
+    """
     flags = 0
     mc = mach_ref
     if mc > mach_hi:
@@ -269,6 +449,30 @@ def governor_filter(g, r, rd, c, rate, accel):
     """One rate- and acceleration-limited second-order filter step of a command (kernel code;
     ``g``: :attr:`CommandGovernor.kernel_constants`); returns the filtered derivative and
     whether a limit acted.
+
+    Parameters
+    ----------
+    g : sequence of float
+        :attr:`CommandGovernor.kernel_constants`: position gain [1/s], rate gain [1/s], gamma
+        rate [rad/s] and acceleration [rad/s^2] limits, Mach rate [1/s] and acceleration
+        [1/s^2] limits, altitude gain [1/s].
+    r : float
+        Filtered command.
+    rd : float
+        Its rate.
+    c : float
+        The command.
+    rate : float
+        Rate limit (units of ``c`` per s).
+    accel : float
+        Acceleration limit (units of ``c`` per s^2).
+
+    Returns
+    -------
+    accel : float
+        The filtered command's second derivative.
+    limited : bool
+        True if the rate limit acted.
     """
     kp, kv = g[0], g[1]
     v = kp * (c - r)
@@ -287,14 +491,62 @@ def governor_filter(g, r, rd, c, rate, accel):
 
 def governor_rates(g, s0, s1, s2, s3, s4, mach_c, gamma_c, velocity_m_s):
     """The filter's and the track's derivatives and the rate flags (steps 3 and 4):
-    ``(s0_dot, .., s4_dot, flags)``."""
+    ``(s0_dot, .., s4_dot, flags)``.
+
+    Parameters
+    ----------
+    g : sequence of float
+        :attr:`CommandGovernor.kernel_constants`: position gain [1/s], rate gain [1/s], gamma
+        rate [rad/s] and acceleration [rad/s^2] limits, Mach rate [1/s] and acceleration
+        [1/s^2] limits, altitude gain [1/s].
+    s0, s1, s2, s3, s4 : float
+        The governor state: shaped Mach M_s [-], its rate [1/s], shaped flight-path angle
+        gamma_s [rad], its rate [rad/s], altitude track h_r [m].
+    mach_c : float
+        Mach command [-].
+    gamma_c : float
+        Flight-path angle command [rad].
+    velocity_m_s : float
+        Airspeed [m/s].
+
+    Returns
+    -------
+    tuple
+        The five state derivatives and the rate flags (int, :class:`GovernorFlag` bits).
+    """
     am, lm = governor_filter(g, s0, s1, mach_c, g[4], g[5])
     ag, lg = governor_filter(g, s2, s3, gamma_c, g[2], g[3])
     return s1, am, s3, ag, velocity_m_s * math.sin(s2), (_MRATE if lm else 0) | (_GRATE if lg else 0)
 
 
 def governor_advance(g, substep_s, s0, s1, s2, s3, s4, mach_c, gamma_c, h_s, velocity_m_s):
-    """:meth:`CommandGovernor.advance` on scalars: ``(s0, .., s4, rate flags)``."""
+    """:meth:`CommandGovernor.advance` on scalars: ``(s0, .., s4, rate flags)``.
+
+    Parameters
+    ----------
+    g : sequence of float
+        :attr:`CommandGovernor.kernel_constants`: position gain [1/s], rate gain [1/s], gamma
+        rate [rad/s] and acceleration [rad/s^2] limits, Mach rate [1/s] and acceleration
+        [1/s^2] limits, altitude gain [1/s].
+    substep_s : float
+        Largest internal (Heun) step [s].
+    s0, s1, s2, s3, s4 : float
+        The governor state: shaped Mach M_s [-], its rate [1/s], shaped flight-path angle
+        gamma_s [rad], its rate [rad/s], altitude track h_r [m].
+    mach_c : float
+        Mach command [-].
+    gamma_c : float
+        Flight-path angle command [rad].
+    h_s : float
+        Interval [s] (nothing is done for h_s <= 0).
+    velocity_m_s : float
+        Airspeed [m/s], held over the interval.
+
+    Returns
+    -------
+    tuple
+        The five states after ``h_s`` and the rate flags at the end (int).
+    """
     if not h_s > 0.0:
         return s0, s1, s2, s3, s4, 0
     if s0 == mach_c and s2 == gamma_c and s1 == 0.0 and s3 == 0.0:  # at rest

@@ -87,6 +87,16 @@ _MEMO_SIZE = 16
 def channel_index(name: str) -> int:
     """The channel index of a true value's name (``"alpha_rad"`` -> 2).
 
+    Parameters
+    ----------
+    name : str
+        A name of :data:`CHANNEL_NAMES`.
+
+    Returns
+    -------
+    int
+        Its index.
+
     Raises
     ------
     ValueError
@@ -117,7 +127,18 @@ class ChannelErrors:
     lag_time_constant_s: float = 0.0
 
     def check(self, channel: str) -> None:
-        """Raise ``ValueError`` naming ``channel`` for a bad value (see the class doc)."""
+        """Raise ``ValueError`` naming ``channel`` for a bad value (see the class doc).
+
+        Parameters
+        ----------
+        channel : str
+            The channel's name (in the message).
+
+        Raises
+        ------
+        ValueError
+            For a value that is not a finite real number, or a negative noise or lag.
+        """
         for what, value in (("bias", self.bias), ("noise_std", self.noise_std),
                             ("lag_time_constant_s", self.lag_time_constant_s)):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -170,7 +191,23 @@ class SensorParameters:
             raise ValueError(f"sensor: noise_sample_interval_s={t!r} must be finite and > 0")
 
     def errors(self, name: str) -> ChannelErrors:
-        """The errors of channel ``name`` (zeros when not given)."""
+        """The errors of channel ``name`` (zeros when not given).
+
+        Parameters
+        ----------
+        name : str
+            A channel name of :data:`CHANNEL_NAMES`.
+
+        Returns
+        -------
+        ChannelErrors
+            The errors.
+
+        Raises
+        ------
+        ValueError
+            For an unknown channel.
+        """
         channel_index(name)
         return self.channels.get(name, ChannelErrors())
 
@@ -186,6 +223,22 @@ def standard_normal_samples(seed: int, k: int, n_channels: int = N_CHANNELS,
     first word advances), so the streams of different k never overlap.  ``bit_generator``: a
     ``numpy.random.Philox`` to re-key and reuse (its whole state is set here; building a new
     one costs about 20 us, re-keying 4 us).
+
+    Parameters
+    ----------
+    seed : int
+        Seed (taken mod 2^64).
+    k : int
+        Sample index (taken mod 2^64).
+    n_channels : int, optional
+        Number of channels.
+    bit_generator : numpy.random.Philox, optional
+        A generator to re-key and reuse.
+
+    Returns
+    -------
+    list of float
+        z_c(k), length ``n_channels``.
     """
     bg = np.random.Philox(0) if bit_generator is None else bit_generator
     bg.state = {"bit_generator": "Philox",
@@ -204,6 +257,18 @@ def sample_index(t_s: float, interval_s: float) -> int:
 
     A time within 64 rounding units of a boundary counts as on it (so 0.03 s is sample 3 of
     T = 0.01 s although 0.03 / 0.01 = 2.9999999999999996).
+
+    Parameters
+    ----------
+    t_s : float
+        Time [s].
+    interval_s : float
+        Sample interval T [s], > 0.
+
+    Returns
+    -------
+    int
+        The sample index k.
     """
     x = t_s / interval_s
     n = round(x)
@@ -249,11 +314,47 @@ class SensorModel:
         return u
 
     def initial_state(self, true_values: Sequence[float]) -> list[float]:
-        """y(t0) = the true values (a lag starts settled: a trimmed loop starts without transient)."""
+        """y(t0) = the true values (a lag starts settled: a trimmed loop starts without transient).
+
+        Parameters
+        ----------
+        true_values : sequence of float
+            The true values of the channels, in the order of :data:`CHANNEL_NAMES` (their units).
+
+        Returns
+        -------
+        list of float
+            y(t0).
+
+        Raises
+        ------
+        ValueError
+            For the wrong number of values or a value that is not finite.
+        """
         return self._checked(true_values, "true values")
 
     def advance(self, state: Sequence[float], true_values: Sequence[float], step_s: float) -> list[float]:
-        """y(t + h) from y(t) with the true values held over the step (exact, any h >= 0)."""
+        """y(t + h) from y(t) with the true values held over the step (exact, any h >= 0).
+
+        Parameters
+        ----------
+        state : sequence of float
+            y(t), one value per channel.
+        true_values : sequence of float
+            The true values of the channels, in the order of :data:`CHANNEL_NAMES` (their units).
+        step_s : float
+            Step [s], finite and >= 0.
+
+        Returns
+        -------
+        list of float
+            y(t + h).
+
+        Raises
+        ------
+        ValueError
+            For a bad step, the wrong number of values or a value that is not finite.
+        """
         if not (math.isfinite(step_s) and step_s >= 0.0):
             raise ValueError(f"sensor: step_s={step_s!r} must be finite and >= 0")
         out = self._checked(true_values, "true values")  # tau = 0: y = u exactly
@@ -266,7 +367,18 @@ class SensorModel:
         return out
 
     def standard_normals(self, k: int) -> tuple[float, ...]:
-        """z(k), all channels (memoized)."""
+        """z(k), all channels (memoized).
+
+        Parameters
+        ----------
+        k : int
+            Sample index.
+
+        Returns
+        -------
+        tuple of float
+            One standard normal per channel.
+        """
         z = self._memo.get(k)
         if z is None:
             z = tuple(standard_normal_samples(self._seed, k, bit_generator=self._bit_generator))
@@ -276,7 +388,23 @@ class SensorModel:
         return z
 
     def noise(self, t_s: float) -> list[float]:
-        """sigma_c z_c(k(t)) for every channel at time ``t_s`` [channel units]."""
+        """sigma_c z_c(k(t)) for every channel at time ``t_s`` [channel units].
+
+        Parameters
+        ----------
+        t_s : float
+            Time [s], finite.
+
+        Returns
+        -------
+        list of float
+            The noise of each channel (zeros without noise).
+
+        Raises
+        ------
+        ValueError
+            If ``t_s`` is not finite.
+        """
         if not math.isfinite(t_s):
             raise ValueError(f"sensor: t_s={t_s!r} must be finite")
         if not self._noisy:
@@ -285,5 +413,23 @@ class SensorModel:
         return [sd * x for sd, x in zip(self.noise_std, z)]
 
     def measure(self, state: Sequence[float], t_s: float) -> list[float]:
-        """measured(t) = y(t) + b + noise(t)."""
+        """measured(t) = y(t) + b + noise(t).
+
+        Parameters
+        ----------
+        state : sequence of float
+            y(t), one value per channel.
+        t_s : float
+            Time [s], finite.
+
+        Returns
+        -------
+        list of float
+            The measurements, per channel (channel units).
+
+        Raises
+        ------
+        ValueError
+            If ``t_s`` is not finite.
+        """
         return [y + b + n for y, b, n in zip(state, self.bias, self.noise(t_s))]

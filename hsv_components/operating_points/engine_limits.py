@@ -141,7 +141,30 @@ def choking_phi_max(t, off: int, mach: float, alpha_rad: float, altitude_m: floa
     """:meth:`ChokingLimit.phi_max` on the flat constants ``t[off:]`` (:attr:`ChokingLimit.flat`),
     the arguments in the fit domain (not checked here); ``with_eta`` False: the worst case over
     the bending box.  Plain scalar code, compiled into the limit-aware controller's kernel
-    (:mod:`hsv_components.jit`)."""
+    (:mod:`hsv_components.jit`).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Flat constants that hold the limit's fit from ``off`` on.
+    off : int
+        Offset of the limit in ``t``.
+    mach : float
+        Mach number [-].
+    alpha_rad : float
+        Angle of attack [rad].
+    altitude_m : float
+        Geometric altitude [m].
+    e1, e2, e3 : float
+        Modal coordinates eta_1..eta_3 [m] (used only when ``with_eta``).
+    with_eta : bool
+        True: the fit with the modal coordinates; False: the worst case over the bending box.
+
+    Returns
+    -------
+    float
+        The largest fuel-air ratio [-] before thermal choking; inf when no ratio chokes.
+    """
     x = (mach - t[off + _CL_XC]) * t[off + _CL_XS]
     y = (alpha_rad - t[off + _CL_YC]) * t[off + _CL_YS]
     # the hot path, written out (P of total degree 4 in Horner form)
@@ -256,7 +279,20 @@ class ChokingLimit:
     # ------------------------------------------------------------------------------------
     def adjusted(self, *, margin: float | None = None,
                  combustion_efficiency_multiplier: float | None = None) -> "ChokingLimit":
-        """A copy with another margin and/or combustion-efficiency multiplier."""
+        """A copy with another margin and/or combustion-efficiency multiplier.
+
+        Parameters
+        ----------
+        margin : float, optional
+            The new margin (None: keep it).
+        combustion_efficiency_multiplier : float, optional
+            The new multiplier (None: keep it).
+
+        Returns
+        -------
+        ChokingLimit
+            The copy.
+        """
         return ChokingLimit(self.record, margin=self.margin if margin is None else margin,
                             combustion_efficiency_multiplier=(
                                 self.combustion_efficiency_multiplier
@@ -352,6 +388,29 @@ class ChokingLimit:
         Same arguments and errors as :meth:`phi_max`; the derivative is that of the fitted
         boundary (< 0 over the domain: more alpha, less fuel).  ``(inf, 0.0)`` where the
         boundary is infinite.
+
+        Parameters
+        ----------
+        mach : float
+            Free-stream Mach number [-], in :attr:`mach_range`.
+        alpha_rad : float
+            Angle of attack [rad], in :attr:`alpha_range_rad`.
+        altitude_m : float
+            Geometric altitude [m], in :attr:`altitude_range_m`.
+        eta_m : sequence of 3 float, optional
+            Bending coordinates [m]; None: the worst case over :attr:`eta_box_m`.
+
+        Returns
+        -------
+        phi_max : float
+            As :meth:`phi_max` [-].
+        dphi_dalpha : float
+            d phi_max / d alpha [1/rad].
+
+        Raises
+        ------
+        OutOfDomainError
+            For an argument outside the fit domain or not finite (naming it).
         """
         mach, alpha_rad, altitude_m = float(mach), float(alpha_rad), float(altitude_m)
         if not (self._m_lo <= mach <= self._m_hi and self._a_lo <= alpha_rad <= self._a_hi
@@ -375,6 +434,24 @@ class ChokingLimit:
         :meth:`phi_max` uses); with ``eta_m`` the estimate at that bending state.  Its error
         against the truth model is within :attr:`fit_allowance` (relative, on the samples).
 
+        Parameters
+        ----------
+        mach : float
+            Free-stream Mach number [-], in :attr:`mach_range`.
+        alpha_rad : float
+            Angle of attack [rad], in :attr:`alpha_range_rad`.
+        altitude_m : float
+            Geometric altitude [m], in :attr:`altitude_range_m`.
+        phi : float
+            Fuel-to-air ratio [-], finite and >= 0.
+        eta_m : sequence of 3 float, optional
+            Bending coordinates [m]; None: the upper bound over :attr:`eta_box_m`.
+
+        Returns
+        -------
+        float
+            Estimated Tt3/Tt* [-].
+
         Raises
         ------
         OutOfDomainError
@@ -396,6 +473,27 @@ class ChokingLimit:
 
         Returns the lower alpha bound if it binds over the whole alpha range, None if it
         binds nowhere in it (phi_max decreases monotonically with alpha).
+
+        Parameters
+        ----------
+        mach : float
+            Free-stream Mach number [-], in :attr:`mach_range`.
+        altitude_m : float
+            Geometric altitude [m], in :attr:`altitude_range_m`.
+        fuel_air_ratio : float, optional
+            The fuel-to-air ratio [-] to compare phi_max with.
+        eta_m : sequence of 3 float, optional
+            Bending coordinates [m]; None: the worst case over :attr:`eta_box_m`.
+
+        Returns
+        -------
+        float or None
+            The angle of attack [rad] (bisection to rounding), the lower alpha bound, or None.
+
+        Raises
+        ------
+        OutOfDomainError
+            For an argument outside the fit domain or not finite (naming it).
         """
         lo, hi = self._a_lo, self._a_hi
         if self.phi_max(mach, hi, altitude_m, eta_m) >= fuel_air_ratio:
@@ -444,6 +542,20 @@ def sample_choking_ratio(model, mach, alpha_rad, altitude_m, eta_m) -> tuple[np.
 
     Evaluated at phi = 0.1 and 1.1 (elevator 0: it does not enter the engine); a choked point
     gives its ratio through the :class:`ThermalChokingError` it raises.
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model.
+    mach, alpha_rad, altitude_m : array_like
+        Mach [-], angle of attack [rad] and geometric altitude [m] of the points, shape (n,).
+    eta_m : array_like
+        Modal coordinates [m], shape (n, 3).
+
+    Returns
+    -------
+    a, c : numpy.ndarray
+        Intercept and slope [-], shape (n,), with g(phi) = phi/(1 + f_st phi).
     """
     from ..state import N_STATES, StateIndex as S
 

@@ -58,7 +58,24 @@ class OperatingRegion:
             raise ValueError(f"OperatingRegion.mach={self.mach!r} is not allowed: must be > 0")
 
     def contains(self, mach: float, gamma: float, alpha: float, q: float) -> bool:
-        """Whether a state (M, gamma [rad], alpha [rad], Q [rad/s]) lies in D."""
+        """Whether a state (M, gamma [rad], alpha [rad], Q [rad/s]) lies in D.
+
+        Parameters
+        ----------
+        mach : float
+            Mach number [-].
+        gamma : float
+            Flight-path angle [rad].
+        alpha : float
+            Angle of attack [rad].
+        q : float
+            Pitch rate [rad/s].
+
+        Returns
+        -------
+        bool
+            True inside the closed box D.
+        """
         return (self.mach[0] <= mach <= self.mach[1]
                 and self.gamma_rad[0] <= gamma <= self.gamma_rad[1]
                 and self.alpha_rad[0] <= alpha <= self.alpha_rad[1]
@@ -184,7 +201,23 @@ class ClosedLoop:
                        out.flags, rates)
 
     def rhs(self, t: float, x: Sequence[float], mach_ref: float) -> np.ndarray:
-        """Closed-loop state derivative (``solve_ivp`` form; t unused)."""
+        """Closed-loop state derivative (``solve_ivp`` form; t unused).
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (unused).
+        x : sequence of 4 or 6 float
+            (M, gamma [rad], alpha [rad], Q [rad/s]) and, with first-order actuators, the elevator
+            [rad] and phi positions.
+        mach_ref : float
+            M_r [-].
+
+        Returns
+        -------
+        numpy.ndarray
+            dx/dt, the shape of ``x``.
+        """
         s = self.evaluate(x, mach_ref)
         if self.actuators == "ideal":
             return np.array(s.rates)
@@ -193,7 +226,23 @@ class ClosedLoop:
 
     def errors(self, x: Sequence[float], mach_ref: float,
                signals: Signals | None = None) -> np.ndarray:
-        """(M - M_r, gamma - gamma_r, alpha - alpha_r, Q - Q_r) at ``x`` [-, rad, rad, rad/s]."""
+        """(M - M_r, gamma - gamma_r, alpha - alpha_r, Q - Q_r) at ``x`` [-, rad, rad, rad/s].
+
+        Parameters
+        ----------
+        x : sequence of 4 or 6 float
+            (M, gamma [rad], alpha [rad], Q [rad/s]) and, with first-order actuators, the elevator
+            [rad] and phi positions.
+        mach_ref : float
+            M_r [-].
+        signals : Signals, optional
+            :meth:`evaluate` at ``x`` when already known.
+
+        Returns
+        -------
+        numpy.ndarray
+            The four errors, shape (4,).
+        """
         s = signals if signals is not None else self.evaluate(x, mach_ref)
         return np.array((x[0] - mach_ref, x[1] - self.gamma_ref, x[2] - s.alpha_ref,
                          x[3] - s.q_ref))
@@ -245,7 +294,18 @@ def default_cdm() -> CdmModel:
 
 
 def driver_fits_for(cdm: CdmModel):
-    """The driver-function fits of a CDM, computed once per model."""
+    """The driver-function fits of a CDM, computed once per model.
+
+    Parameters
+    ----------
+    cdm : CdmModel
+        The design model (cached by identity).
+
+    Returns
+    -------
+    DriverFits
+        The fits of :func:`fit_driver_functions`.
+    """
     key = ("fits", id(cdm))
     if key not in _CACHE:
         _CACHE[key] = (cdm, fit_driver_functions(cdm))
@@ -253,7 +313,23 @@ def driver_fits_for(cdm: CdmModel):
 
 
 def scenario_trims_for(cdm: CdmModel):
-    """The CDM trims of the thesis scenario (per Mach command), computed once per model."""
+    """The CDM trims of the thesis scenario (per Mach command), computed once per model.
+
+    Parameters
+    ----------
+    cdm : CdmModel
+        The design model (cached by identity).
+
+    Returns
+    -------
+    dict of float to CdmTrim
+        The trims by Mach.
+
+    Raises
+    ------
+    TrimError
+        If a scenario trim fails.
+    """
     key = ("trims", id(cdm))
     if key not in _CACHE:
         _CACHE[key] = (cdm, scenario_trims(cdm))
@@ -261,7 +337,20 @@ def scenario_trims_for(cdm: CdmModel):
 
 
 def nearest_trim_alpha(cdm: CdmModel, mach: float) -> float:
-    """The trim angle of attack [rad] of the scenario Mach number nearest to ``mach``."""
+    """The trim angle of attack [rad] of the scenario Mach number nearest to ``mach``.
+
+    Parameters
+    ----------
+    cdm : CdmModel
+        The design model.
+    mach : float
+        Mach number [-].
+
+    Returns
+    -------
+    float
+        Angle of attack [rad].
+    """
     trims = scenario_trims_for(cdm)
     m = min(trims, key=lambda k: abs(k - mach))
     return trims[m].alpha_rad

@@ -20,7 +20,19 @@ from .fits import default_cdm, trim_at_mach
 _S = StateIndex
 
 def driver_fit_report(fits: "DriverFits | ImcController") -> dict[str, Any]:
-    """The fit constants and their quality as a JSON-able dict (alpha range also in degrees)."""
+    """The fit constants and their quality as a JSON-able dict (alpha range also in degrees).
+
+    Parameters
+    ----------
+    fits : DriverFits or ImcController
+        The fits, or a controller whose fits to report.
+
+    Returns
+    -------
+    dict
+        Alpha range [rad] and [deg], eta [m], and the constants and fit statistics of
+        Eq. 4.53, 4.54 and 4.55 (corrected and as printed).
+    """
     f = fits.fits if isinstance(fits, ImcController) else fits
     return {
         "alpha_range_rad": list(f.alpha_range_rad),
@@ -118,12 +130,21 @@ def closed_loop_jacobian(controller: ImcController, cdm: CdmModel | None, trim_s
     Parameters
     ----------
     controller : ImcController
+        The controller (a copy is linearized; its warm start is not changed).
     cdm : CdmModel or None
         The plant (None: the controller's CDM).
     trim_state : CdmTrim or array (11,)
         Linearization point; with an array the actuators start at the controller's command.
     mach_ref : float, optional
         Default: the trim Mach number.
+    gamma_ref : float, optional
+        Flight-path angle reference [rad].
+    actuators : bool, optional
+        Include the two first-order actuators in the state (True, default).
+    elevator_bandwidth_rad_s : float, optional
+        Bandwidth of the elevator's lag [rad/s].
+    phi_bandwidth_rad_s : float, optional
+        Bandwidth of the fuel-air ratio's lag [rad/s].
     include_altitude : bool
         False (default): the altitude row and column are removed (h frozen, as in thesis
         Eq. 4.1); True keeps them (gamma = 0 is regulated but h is not: a zero eigenvalue).
@@ -210,6 +231,23 @@ def closed_loop_jacobian(controller: ImcController, cdm: CdmModel | None, trim_s
 def closed_loop_eigenvalues(controller: ImcController, cdm: CdmModel | None, trim_state,
                             **kwargs: Any) -> np.ndarray:
     """Eigenvalues [1/s] of :func:`closed_loop_jacobian` (same arguments), largest real part
-    first."""
+    first.
+
+    Parameters
+    ----------
+    controller : ImcController
+        The controller.
+    cdm : CdmModel or None
+        The plant (None: the controller's CDM).
+    trim_state : CdmTrim or array_like
+        Linearization point (a state of shape (11,)).
+    **kwargs
+        The keyword arguments of :func:`closed_loop_jacobian`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex eigenvalues [1/s].
+    """
     a_mat, _ = closed_loop_jacobian(controller, cdm, trim_state, **kwargs)
     return poles(a_mat)

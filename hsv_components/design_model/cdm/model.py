@@ -22,7 +22,25 @@ _SCHEMA = "hsv_components.cdm.CdmCoefficients/1"
 # Coefficients
 # ----------------------------------------------------------------------------------------
 def finite_value(name: str, value: Any) -> float:
-    """``value`` as a finite float; ValueError naming ``name`` otherwise."""
+    """``value`` as a finite float; ValueError naming ``name`` otherwise.
+
+    Parameters
+    ----------
+    name : str
+        Name of the quantity (in the message).
+    value : Any
+        The value to convert.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not a finite real number.
+    """
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -162,6 +180,16 @@ class CdmCoefficients:
     def from_dict(cls, data: Mapping[str, Any]) -> "CdmCoefficients":
         """Inverse of :meth:`to_dict`.
 
+        Parameters
+        ----------
+        data : mapping
+            The record of :meth:`to_dict` (with its ``schema`` tag, optional).
+
+        Returns
+        -------
+        CdmCoefficients
+            The coefficients.
+
         Raises
         ------
         ValueError
@@ -192,6 +220,22 @@ class CdmCoefficients:
         generalized modal forces ``n_*`` are kept (their fit does not separate the aerodynamic
         from the propulsive loads).  Multipliers of 1 return the same numbers bit for bit.
 
+        Parameters
+        ----------
+        lift_multiplier : float, optional
+            Factor on C_L [-].
+        drag_multiplier : float, optional
+            Factor on C_D [-].
+        pitch_moment_multiplier : float, optional
+            Factor on C_M [-].
+        thrust_multiplier : float, optional
+            Factor on C_T [-].
+
+        Returns
+        -------
+        CdmCoefficients
+            The copy.
+
         Raises
         ------
         ValueError
@@ -215,7 +259,25 @@ class CdmCoefficients:
 # Vehicle and model
 # ----------------------------------------------------------------------------------------
 def positive_value(name: str, value: Any) -> float:
-    """``value`` as a finite float > 0; ValueError naming ``name`` otherwise."""
+    """``value`` as a finite float > 0; ValueError naming ``name`` otherwise.
+
+    Parameters
+    ----------
+    name : str
+        Name of the quantity (in the message).
+    value : Any
+        The value to convert.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not a finite number > 0.
+    """
     v = finite_value(name, value)
     if v <= 0.0:
         raise ValueError(f"{name}={value!r} is not allowed: must be a finite number > 0")
@@ -318,7 +380,23 @@ class CdmModel:
         object.__setattr__(self, "_k", flat_constants(self.vehicle, self.coefficients))
 
     def atmosphere_state(self, altitude_m: float) -> tuple[float, float, float, float]:
-        """(T [K], p [Pa], rho [kg/m^3], a [m/s]) of the vehicle's atmosphere model."""
+        """(T [K], p [Pa], rho [kg/m^3], a [m/s]) of the vehicle's atmosphere model.
+
+        Parameters
+        ----------
+        altitude_m : float
+            Geometric altitude [m].
+
+        Returns
+        -------
+        tuple of float
+            ``(T, p, rho, a)``.
+
+        Raises
+        ------
+        OutOfDomainError
+            Outside the atmosphere's altitude range.
+        """
         return self._atm(altitude_m)
 
     @property

@@ -37,6 +37,12 @@ def binding_limit(exc: Exception) -> str:
     the least-squares solution ended on a bound of; ``exc.model_error``: the last model error
     met on the way), not its message.
 
+    Parameters
+    ----------
+    exc : Exception
+        A :class:`TrimError` (its ``bounds`` and ``model_error``) or an
+        :class:`~hsv_components.errors.OutOfDomainError`.
+
     Returns
     -------
     str
@@ -76,7 +82,18 @@ def _domain_label(err: OutOfDomainError) -> str:
 
 #: what each label means, for the one-line messages
 def describe_limit(label: str) -> str:
-    """A sentence that explains a limit label (as :func:`binding_limit` gives) to a user."""
+    """A sentence that explains a limit label (as :func:`binding_limit` gives) to a user.
+
+    Parameters
+    ----------
+    label : str
+        A label of :func:`binding_limit`.
+
+    Returns
+    -------
+    str
+        The sentence (``"no trim: <label>"`` for a label it does not know).
+    """
     if label.startswith("fuel_air_ratio >"):
         return (f"the trim needs {label} (more throttle than the input limit, thesis Table 2.1: the"
                 " thrust cannot balance the drag)")
@@ -132,7 +149,18 @@ class EnvelopePoint:
         return self.fuel_air_ratio is not None
 
     def phi_available(self, phi_max: float) -> float | None:
-        """min(``phi_max``, the choking phi): the most throttle the engine takes here."""
+        """min(``phi_max``, the choking phi): the most throttle the engine takes here.
+
+        Parameters
+        ----------
+        phi_max : float
+            The throttle limit [-].
+
+        Returns
+        -------
+        float or None
+            The fuel-to-air ratio [-]; None for a point that does not trim.
+        """
         if not self.trimmed:
             return None
         return phi_max if self.choking_fuel_air_ratio is None else min(phi_max, self.choking_fuel_air_ratio)
@@ -172,7 +200,19 @@ class Ceiling:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Ceiling":
-        """The ceiling of a :meth:`to_dict` record."""
+        """The ceiling of a :meth:`to_dict` record.
+
+        Parameters
+        ----------
+        d : dict
+            The record (``phi_margin``, ``altitude_m``, ``fuel_air_ratio``, ``phi_available``,
+            ``alpha_rad``, ``elevator_rad``, ``limit_above``).
+
+        Returns
+        -------
+        Ceiling
+            The ceiling.
+        """
         return cls(**{k: d[k] for k in ("phi_margin", "altitude_m", "fuel_air_ratio", "phi_available",
                                          "alpha_rad", "elevator_rad", "limit_above")})
 
@@ -202,7 +242,23 @@ class MachLimits:
     ceilings: tuple[Ceiling, ...]
 
     def ceiling(self, phi_margin: float) -> Ceiling:
-        """The stored ceiling at exactly ``phi_margin`` (ValueError if it is not stored)."""
+        """The stored ceiling at exactly ``phi_margin`` (ValueError if it is not stored).
+
+        Parameters
+        ----------
+        phi_margin : float
+            A stored margin [-] (to 1e-12).
+
+        Returns
+        -------
+        Ceiling
+            The ceiling.
+
+        Raises
+        ------
+        ValueError
+            If the margin is not stored.
+        """
         for c in self.ceilings:
             if abs(c.phi_margin - phi_margin) < 1e-12:
                 return c
@@ -220,7 +276,18 @@ class MachLimits:
 
     @classmethod
     def from_dict(cls, d: dict) -> "MachLimits":
-        """The limits of a :meth:`to_dict` record."""
+        """The limits of a :meth:`to_dict` record.
+
+        Parameters
+        ----------
+        d : dict
+            The record of :meth:`to_dict`.
+
+        Returns
+        -------
+        MachLimits
+            The limits.
+        """
         return cls(mach=d["mach"], floor_altitude_m=d["floor_altitude_m"], limit_below=d["limit_below"],
                    max_trim_altitude_m=d["max_trim_altitude_m"], limit_above=d["limit_above"],
                    ceilings=tuple(Ceiling.from_dict(c) for c in d["ceilings"]))
@@ -247,7 +314,20 @@ class GridColumn:
         return best
 
     def evaluate(self, h: float, guess: TrimResult | None = None) -> EnvelopePoint:
-        """The point at altitude ``h`` [m] (cached; the nearest evaluated trim starts the solve)."""
+        """The point at altitude ``h`` [m] (cached; the nearest evaluated trim starts the solve).
+
+        Parameters
+        ----------
+        h : float
+            Geometric altitude [m].
+        guess : TrimResult, optional
+            Starting point (default: the nearest evaluated trim).
+
+        Returns
+        -------
+        EnvelopePoint
+            The point.
+        """
         h = float(h)
         pt = self.points.get(h)
         if pt is None:
@@ -267,7 +347,26 @@ def _choking_ratio(model: TruthModel, x, elevator_rad: float, phi: float) -> flo
 
 def evaluate_point(model: TruthModel, mach: float, altitude_m: float, gamma_rad: float = 0.0,
                    guess: TrimResult | None = None) -> EnvelopePoint:
-    """Trim at (M, h, gamma) and the choking margins (see :class:`EnvelopePoint`)."""
+    """Trim at (M, h, gamma) and the choking margins (see :class:`EnvelopePoint`).
+
+    Parameters
+    ----------
+    model : TruthModel
+        The truth model.
+    mach : float
+        Mach number [-].
+    altitude_m : float
+        Geometric altitude [m].
+    gamma_rad : float, optional
+        Flight-path angle [rad].
+    guess : TrimResult, optional
+        Starting point of the trim.
+
+    Returns
+    -------
+    EnvelopePoint
+        The trim and its choking margins, or only the binding limit when it does not trim.
+    """
     try:
         tr = trim(model, mach=mach, altitude_m=altitude_m, gamma_rad=gamma_rad, guess=guess)
     except (TrimError, OutOfDomainError) as exc:
@@ -372,6 +471,23 @@ def limits_of_column(col: GridColumn, grid_m: list[float], phi_margins: Iterable
     not trim (else it is the lowest grid altitude); each ceiling between the highest known
     altitude inside it and the nearest known one above (the envelope's top altitude is tried
     when the grid stops below it).
+
+    Parameters
+    ----------
+    col : GridColumn
+        The Mach column (its cached points are reused and extended).
+    grid_m : list of float
+        The grid altitudes [m], ascending.
+    phi_margins : iterable of float
+        Thrust reserves of the ceilings [-].
+    tol_m : float
+        Width of the final altitude bracket [m].
+
+    Returns
+    -------
+    MachLimits
+        Floor and highest trim [m] with their binding limits, and the ceilings at
+        ``phi_margins`` (those the vehicle reaches).
     """
     p = col.model.params
     h_top = p.altitude_range_m[1]

@@ -63,7 +63,18 @@ class TruthModelLoads:
     @classmethod
     def from_kernel(cls, r) -> "TruthModelLoads":
         """The record of the kernel's :class:`KernelLoads` (or of its values in the order of
-        :data:`LOAD_FIELDS`); the fields are matched by name (:func:`_modal_slice`)."""
+        :data:`LOAD_FIELDS`); the fields are matched by name (:func:`_modal_slice`).
+
+        Parameters
+        ----------
+        r : KernelLoads or sequence of float
+            The kernel's loads, in the order of :data:`LOAD_FIELDS`.
+
+        Returns
+        -------
+        TruthModelLoads
+            The record (the three modal forces as one tuple).
+        """
         return cls(*r[:_MODAL_SLICE.start], r[_MODAL_SLICE], *r[_MODAL_SLICE.stop:])
 
 
@@ -147,13 +158,46 @@ _ERRORS = {
 
 
 def domain_error(code: int, value: float, lower: float, upper: float) -> None:
-    """Raise the error ``code`` of the truth model (the kernel's error hook)."""
+    """Raise the error ``code`` of the truth model (the kernel's error hook).
+
+    Parameters
+    ----------
+    code : int
+        Error code ``ERR_*`` (a key of the module's error table: Mach, altitude, alpha,
+        elevator, fuel-air ratio, velocity, bow shock, cowl lip).
+    value : float
+        The offending value (in the units of the quantity the code names).
+    lower, upper : float
+        The allowed range of that quantity.
+
+    Raises
+    ------
+    EnvelopeError, InputLimitError, OutOfDomainError
+        Always: the class that belongs to ``code``.
+    """
     quantity, exc, context = _ERRORS[code]
     raise exc(quantity, value, lower, upper, context=context)
 
 
 def interp_table(x: float, x0: float, dx: float, ys) -> float:
-    """Linear interpolation in an equispaced table ys(x0 + j dx) (clamped at the ends)."""
+    """Linear interpolation in an equispaced table ys(x0 + j dx) (clamped at the ends).
+
+    Parameters
+    ----------
+    x : float
+        Abscissa (outside the table the end segments are extrapolated linearly).
+    x0 : float
+        Abscissa of the first entry.
+    dx : float
+        Table spacing, positive.
+    ys : sequence of float
+        Table values ys[j] at x0 + j dx, at least two.
+
+    Returns
+    -------
+    float
+        The interpolated value.
+    """
     n = len(ys)
     j = int((x - x0) / dx)
     if j < 0:
