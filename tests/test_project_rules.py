@@ -426,3 +426,24 @@ def test_pyproject_lists_every_package():
     found = {".".join(p.parent.relative_to(ROOT).parts) for top in ("hsv_components", "orchestration", "fmus")
              for p in (ROOT / top).rglob("__init__.py") if "__pycache__" not in p.parts}
     assert found - listed == set()
+
+
+def _numpydoc_missing(roots) -> list[str]:
+    """Public module-level functions with arguments whose docstring has no numpydoc
+    ``Parameters`` section (the header and its dashed underline)."""
+    missing = []
+    for root in roots:
+        for p in sorted((ROOT / root).rglob("*.py")):
+            for node in ast.parse(p.read_text()).body:
+                if isinstance(node, ast.FunctionDef) and not node.name.startswith("_"):
+                    if [a for a in node.args.args if a.arg not in ("self", "cls")]:
+                        doc = ast.get_docstring(node) or ""
+                        if not re.search(r"^Parameters\n-{5,}$", doc, flags=re.M):
+                            missing.append(f"{p.relative_to(ROOT)}:{node.lineno}: {node.name}")
+    return missing
+
+
+def test_public_functions_have_numpydoc_parameters():
+    """Every public module-level function that takes arguments, in the library and in the
+    orchestration layer, documents them in a numpydoc ``Parameters`` section."""
+    assert _numpydoc_missing(("hsv_components", "orchestration")) == []

@@ -84,7 +84,18 @@ class ImcOutput:
         return ImcFlag(self.flags)
 
     def has(self, flag: ImcFlag) -> bool:
-        """Whether every bit of ``flag`` is set."""
+        """Whether every bit of ``flag`` is set.
+
+        Parameters
+        ----------
+        flag : ImcFlag
+            One flag or several or-ed together.
+
+        Returns
+        -------
+        bool
+            True when all of them are set in :attr:`flags`.
+        """
         f = int(flag)
         return (self.flags & f) == f
 
@@ -112,13 +123,43 @@ def _make_output(de, phi, de_c, phi_c, ar, qr, dz, dpsi, phi_u, lo, hi, res, n, 
 # ----------------------------------------------------------------------------------------
 # The scalar functions on the vectors of law_layout (step 1's solvers: step1.py).
 def law_output(o) -> ImcOutput:
-    """The :class:`ImcOutput` of an output vector (floats; iterations and flags as floats)."""
+    """The :class:`ImcOutput` of an output vector.
+
+    Parameters
+    ----------
+    o : sequence of float
+        The law's output vector (the fields of :class:`ImcOutput` in order; the iterations and
+        the flags as floats), as :func:`law_evaluate_at` writes it.
+
+    Returns
+    -------
+    ImcOutput
+    """
     return _make_output(o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], o[8], o[9], o[10], o[11],
                         int(o[12]), int(o[13]))
 
 
 def law_prepare(c, p, mach, gamma, alpha, altitude_m, e1, e2, e3):
-    """Fill the point ``p`` at a measured state (the CDM coefficients; step 0)."""
+    """Fill the point ``p`` at a measured state (the CDM coefficients; step 0).
+
+    Parameters
+    ----------
+    c : array of float
+        The law's constant vector (``K_*`` of :mod:`.law_layout`).
+    p : array of float
+        The point vector to fill (``P_*`` of :mod:`.law_layout`), written in place.
+    mach : float
+        Measured Mach number [-].
+    gamma : float
+        Measured flight-path angle [rad].
+    alpha : float
+        Measured angle of attack [rad].
+    altitude_m : float
+        Measured altitude [m].
+    e1, e2, e3 : float
+        Measured modal coordinates of the three bending modes [m] (ignored by a rigid design
+        model).
+    """
     if c[K_FLEX] == 0.0:
         e1 = e2 = e3 = 0.0
     if c[K_ATM] == 0.0:
@@ -202,6 +243,20 @@ def law_rates(p, elevator_rad, phi):
         M_dot     = k D0(a) + k t1(a) phi cos a - c2 de - c3 de^2 - c4 sin g
         gamma_dot = (k/M) (N0(a) + t1(a) phi sin a) + c6 de - (c4/M) cos g + c7 M cos g
         Q_dot     = c8(a) + c9(a) phi + c10 de
+
+    Parameters
+    ----------
+    p : array of float
+        A point filled by :func:`law_prepare`.
+    elevator_rad : float
+        Elevator deflection [rad].
+    phi : float
+        Fuel-to-air ratio [-].
+
+    Returns
+    -------
+    tuple of float
+        ``(M_dot [1/s], gamma_dot [rad/s], Q_dot [rad/s^2])``.
     """
     a = p[P_ALPHA]
     sa, ca = math.sin(a), math.cos(a)
@@ -218,8 +273,32 @@ def law_evaluate_at(c, p, w, q, mach_ref, gamma_ref, phi_measured, d_mach, d_gam
                     phi_upper, gamma_rate_ff, out):
     """The law at a prepared point into ``out`` (the fields of :class:`ImcOutput`).
 
-    ``phi_measured`` NaN: none (the step-1 phi in steps 2 and 3); ``phi_upper`` inf: no engine
-    limit.  Updates the warm start ``w``."""
+    Parameters
+    ----------
+    c : array of float
+        The law's constant vector.
+    p : array of float
+        A point filled by :func:`law_prepare`.
+    w : array of float
+        The warm start (``W_*``), updated.
+    q : float
+        Measured pitch rate [rad/s].
+    mach_ref : float
+        Mach number command [-].
+    gamma_ref : float
+        Flight-path angle command [rad].
+    phi_measured : float
+        The actuator's fuel-to-air ratio [-] for steps 2 and 3; NaN: none (the step-1 phi).
+    d_mach, d_gamma, d_q : float
+        Model-mismatch estimates added to the design model's M_dot [1/s], gamma_dot [rad/s]
+        and Q_dot [rad/s^2] (0: none).
+    phi_upper : float
+        Upper bound of step 1's fuel-to-air ratio [-] (inf: no engine limit).
+    gamma_rate_ff : float
+        Feed-forward of the flight-path reference's rate [rad/s] (0: none).
+    out : array of float
+        The output vector (the fields of :class:`ImcOutput`), written in place.
+    """
     _phi_range(c, p, phi_upper)
     _step1_bases(c, p, mach_ref, gamma_ref, d_mach, d_gamma - gamma_rate_ff, d_q)
     if c[K_EXACT] != 0.0 and c[K_DIRECT] != 0.0:
@@ -261,8 +340,27 @@ def law_evaluate(c, w, out, mach, gamma, alpha, q, altitude_m, e1, e2, e3, mach_
                  phi_measured, d_mach, d_gamma, d_q, phi_upper):  # pragma: no cover (compiled)
     """The compiled entry of :meth:`ImcController.evaluate`: prepare + the law into ``out``.
 
-    Returns 0, or 1 (warm start untouched) where an output is not finite -- the state is
-    outside a model's domain (the atmosphere's NaN); the caller re-runs in Python for the error.
+    Parameters
+    ----------
+    c, w, out : array of float
+        The constant vector, the warm start (updated) and the output vector (written).
+    mach, gamma, alpha, q, altitude_m, e1, e2, e3 : float
+        The measured state: Mach number [-], flight-path angle [rad], angle of attack [rad],
+        pitch rate [rad/s], altitude [m], modal coordinates [m].
+    mach_ref, gamma_ref : float
+        The commands: Mach number [-] and flight-path angle [rad].
+    phi_measured : float
+        The actuator's fuel-to-air ratio [-]; NaN: none.
+    d_mach, d_gamma, d_q : float
+        Model-mismatch estimates [1/s], [rad/s], [rad/s^2].
+    phi_upper : float
+        Upper bound of step 1's fuel-to-air ratio [-] (inf: none).
+
+    Returns
+    -------
+    int
+        0, or 1 (warm start untouched) where an output is not finite -- the state is outside
+        a model's domain (the atmosphere's NaN); the caller re-runs in Python for the error.
     """
     w0, w1, w2, w3, w4 = w[0], w[1], w[2], w[3], w[4]
     p = np.empty(N_LAW_PARTS)

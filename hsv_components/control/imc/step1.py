@@ -58,8 +58,23 @@ def _step1(c, p, w, d):
 
 
 def solve_delta_e_zeta(c, p, w):
-    """Secant on ``g(d) = de_zeta(d) - d``, warm-started, bracketing fallback; returns
-    ``(de_zeta, g, alpha_r, phi, phi_unconstrained, flags, evaluations)``."""
+    """Secant on ``g(d) = de_zeta(d) - d``, warm-started, bracketing fallback.
+
+    Parameters
+    ----------
+    c : array of float
+        The law's constant vector.
+    p : array of float
+        A point filled by :func:`~.law.law_prepare` and the step-1 bases.
+    w : array of float
+        The warm start, updated.
+
+    Returns
+    -------
+    tuple
+        ``(de_zeta [rad], g [rad], alpha_r [rad], phi [-], phi_unconstrained [-], flags,
+        evaluations)``.
+    """
     tol = c[K_TOL]
     maxit = int(c[K_MAXIT])
     xa = w[W_DZ] if w[W_WARM] != 0.0 else (p[P_C8A] + p[P_DQ]) * p[P_INV]
@@ -118,6 +133,15 @@ def solve_exact_direct(c, p, w):
     effectiveness, an empty cap interval, no saturation awareness), or finds a two-row phi more
     than 1 outside its range (where the system has more than one root); else
     ``(True, de_zeta, g, alpha_r, phi, phi_unconstrained, flags, evaluations)``.
+
+    Parameters
+    ----------
+    c : array of float
+        The law's constant vector.
+    p : array of float
+        A point filled by :func:`~.law.law_prepare` and the step-1 bases.
+    w : array of float
+        The warm start, updated when the solve succeeds.
     """
     if c[K_SAT] == 0.0 or int(p[P_FLAGS]) & CAP_INF:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0
