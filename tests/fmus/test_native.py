@@ -8,7 +8,7 @@ that library.
 from __future__ import annotations
 
 import ctypes
-import gc
+import signal
 import subprocess
 import sys
 import zipfile
@@ -128,26 +128,27 @@ def test_a_state_passed_in_is_overwritten_and_reset_gives_a_fresh_slave(open_fmu
 
 
 def test_a_keyboard_interrupt_inside_a_step_is_handed_back_to_the_host(open_fmu, monkeypatch):
-    h = open_fmu(ACTUATOR, instance_name="interrupted").initialize()
-    # the class of the very slave the FMI library drives (an earlier test of the session may
-    # have loaded another copy of the script module under the same name)
-    live = [o for o in gc.get_objects()
-            if type(o).__name__ == "HsvActuator" and getattr(o, "instance_name", None) == "interrupted"]
-    assert len(live) == 1, live
-    cls = type(live[0])
+    h = open_fmu(ACTUATOR).initialize()
+    cls = sys.modules["hsv_actuator_fmu"].HsvActuator
 
     def interrupted(self, current_time, step_size):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cls, "step", interrupted)
     statuses = []
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            h.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.01)
-        except FMICallException as exc:
-            statuses.append(exc.status)
-        for _ in range(10_000):  # the interrupt is raised at the next check of the interpreter
-            pass
+    # the library hands the interrupt back with PyErr_SetInterrupt, which Python ignores while
+    # SIGINT is ignored -- as in a process a shell started in the background (nohup ... &)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            try:
+                h.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.01)
+            except FMICallException as exc:
+                statuses.append(exc.status)
+            for _ in range(10_000):  # the interrupt is raised at the next check of the interpreter
+                pass
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert statuses in ([], [3])
     assert any("fmi2DoStep: KeyboardInterrupt()" in m[2] for m in h.messages), h.messages
     monkeypatch.undo()
