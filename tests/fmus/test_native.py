@@ -8,6 +8,7 @@ that library.
 from __future__ import annotations
 
 import ctypes
+import gc
 import signal
 import subprocess
 import sys
