@@ -112,6 +112,18 @@ def steady_rate(rows: list[dict]) -> float:
     return len(later) / (t_end - t_start) * 60.0 if t_end > t_start else float("nan")
 
 
+def timed_campaign(scenario: Path, folder: Path, workers: int, fmu_dir: Path) -> tuple[dict, list[dict]]:
+    """Run the campaign of ``scenario`` into ``folder`` and time it, from the call to
+    :func:`run_campaign` to its return; (figures, the case rows)."""
+    t0 = time.perf_counter()
+    res = run_campaign(scenario, folder, workers=workers, fmu_dir=fmu_dir, progress=False, plots=False)
+    wall = time.perf_counter() - t0
+    rows = load_cases(folder)
+    return {"wall_s": wall, "cases_per_min": res.done / wall * 60.0, "steady_cases_per_min": steady_rate(rows),
+            "case_wall_s_mean": sum(r["wall_time_s"] for r in rows) / len(rows), "errors": res.errors,
+            "done": res.done}, rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cases", type=int, default=8)
@@ -133,33 +145,20 @@ def main(argv=None) -> int:
                "load_average_before": os.getloadavg()}
         tables = {}
         for workers in (1, 2):
-            t0 = time.perf_counter()
-            res = run_campaign(sc, tmp / f"w{workers}", workers=workers, fmu_dir=fmu_dir, progress=False,
-                               plots=False)
-            wall = time.perf_counter() - t0
-            rows = load_cases(tmp / f"w{workers}")
+            out[f"workers_{workers}"], rows = timed_campaign(sc, tmp / f"w{workers}", workers, fmu_dir)
             tables[workers] = [{k: v for k, v in r.items() if k not in VOLATILE_FIELDS} for r in rows]
-            busy = sum(r["wall_time_s"] for r in rows)
-            out[f"workers_{workers}"] = {
-                "wall_s": wall, "cases_per_min": res.done / wall * 60.0, "steady_cases_per_min": steady_rate(rows),
-                "case_wall_s_mean": busy / len(rows), "errors": res.errors, "done": res.done}
-            print(f"{workers} worker(s): {res.done} cases in {wall:.1f} s = {res.done / wall * 60.0:.2f} cases/min "
-                  f"(steady state {out[f'workers_{workers}']['steady_cases_per_min']:.2f}); mean case "
-                  f"{busy / len(rows):.2f} s", file=sys.stderr)
+            w = out[f"workers_{workers}"]
+            print(f"{workers} worker(s): {w['done']} cases in {w['wall_s']:.1f} s = {w['cases_per_min']:.2f} cases/min "
+                  f"(steady state {w['steady_cases_per_min']:.2f}); mean case {w['case_wall_s_mean']:.2f} s",
+                  file=sys.stderr)
         if args.baseline:
             base = tmp / "bench_campaign_baseline.toml"
             base.write_text(scenario_text(args.cases, args.flight_s, plant_integrator=0))
-            t0 = time.perf_counter()
-            res = run_campaign(base, tmp / "baseline", workers=2, fmu_dir=fmu_dir, progress=False, plots=False)
-            wall = time.perf_counter() - t0
-            rows = load_cases(tmp / "baseline")
-            out["baseline_rk4_plant_workers_2"] = {
-                "wall_s": wall, "cases_per_min": res.done / wall * 60.0, "steady_cases_per_min": steady_rate(rows),
-                "case_wall_s_mean": sum(r["wall_time_s"] for r in rows) / len(rows), "errors": res.errors,
-                "done": res.done}
-            out["speedup_over_baseline"] = out["workers_2"]["cases_per_min"] / (res.done / wall * 60.0)
-            print(f"baseline (plant on RK4), 2 workers: {res.done} cases in {wall:.1f} s = "
-                  f"{res.done / wall * 60.0:.2f} cases/min; the default is {out['speedup_over_baseline']:.2f}x faster",
+            b, _ = timed_campaign(base, tmp / "baseline", 2, fmu_dir)
+            out["baseline_rk4_plant_workers_2"] = b
+            out["speedup_over_baseline"] = out["workers_2"]["cases_per_min"] / b["cases_per_min"]
+            print(f"baseline (plant on RK4), 2 workers: {b['done']} cases in {b['wall_s']:.1f} s = "
+                  f"{b['cases_per_min']:.2f} cases/min; the default is {out['speedup_over_baseline']:.2f}x faster",
                   file=sys.stderr)
         out["load_average_after"] = os.getloadavg()
         out["ratio"] = out["workers_2"]["cases_per_min"] / out["workers_1"]["cases_per_min"]

@@ -76,6 +76,8 @@ KERNELS = LISTENER + textwrap.dedent("""
     timed("CDM: derivatives", lambda: cdm.cdm_derivatives(0.0, x, u, cm))
     timed("CDM: RK4 advance", lambda: cdm.cdm_advance(cm, x, u, 0.01))
     timed("CDM: Dormand-Prince advance", lambda: cdm.cdm_advance_adaptive(cm, x, u, 0.01))
+    from hsv_components.analysis.kernels import warm_kernels
+    timed("IMC controller: law + limit-aware step", lambda: warm_kernels(("limit_aware",)))
     print(json.dumps(out))
 """)
 
@@ -149,10 +151,13 @@ def child(code: str, args: list[str], home: Path, tmp: Path, label: str) -> dict
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stop-time-s", type=float, default=2200.0,
-                    help="stop time of the runs [s] (the compile does not depend on it)")
+                    help="stop time of the runs [s], after the scenario's last event at 1800 s (the compile"
+                         " does not depend on it)")
     ap.add_argument("--skip-fresh-install", action="store_true",
                     help="skip case 5 (a run that builds the FMUs itself)")
     args = ap.parse_args(argv)
+    if not args.stop_time_s > 1800.0:
+        ap.error(f"--stop-time-s={args.stop_time_s:g}: allowed > 1800 (the scenario's 9.5 command is at 1800 s)")
     with tempfile.TemporaryDirectory(prefix="hsv_first_run_") as d:
         top = Path(d)
 

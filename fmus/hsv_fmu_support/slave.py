@@ -202,6 +202,7 @@ class HsvSlave(Fmi2Slave):
         super().__init_subclass__(**kwargs)
         for index, name in enumerate(cls.__dict__.get("REAL_BLOCK", ())):
             setattr(cls, name, _block_property(index, name))
+        cls._STATE_PLAN = _StatePlan(cls)  # how a snapshot reads and writes this class's variables
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -459,15 +460,8 @@ class HsvSlave(Fmi2Slave):
         self._set("String", vrs, values)
 
     # ---------------------------------------------------------------- FMU state (G7)
-    def _state_plan(self) -> "_StatePlan":
-        plan = type(self).__dict__.get("_STATE_PLAN")
-        if plan is None:
-            plan = _StatePlan(type(self))
-            type(self)._STATE_PLAN = plan
-        return plan
-
     def _get_fmu_state(self) -> Snapshot:
-        plan = self._state_plan()
+        plan = self._STATE_PLAN
         c = self._clock
         return Snapshot(type(self).__name__, STATE_FORMAT, self._phase, self._init_pending,
                         self._outputs_stale, (c.t_end_s, c.steps, c.stop_time_s), plan.names,
@@ -476,7 +470,7 @@ class HsvSlave(Fmi2Slave):
 
     def _set_fmu_state(self, state: Snapshot | dict) -> None:
         who = type(self).__name__
-        plan = self._state_plan()
+        plan = self._STATE_PLAN
         if isinstance(state, dict):  # the serialized layout (fmi2DeSerializeFMUstate)
             if state.get("fmu") != who or state.get("format") != STATE_FORMAT:
                 detail = state.get("error") or (f"a state of {state.get('fmu')!r} (format"

@@ -17,6 +17,7 @@ from ..design_model import cdm
 from ..design_model.cdm_fit import fitted_cdm_model
 from ..operating_points.trim import trim
 from ..physics.truth_model import TruthModel
+from ..state import StateIndex as S
 from ..thesis import NOMINAL_ALTITUDE_M, NOMINAL_MACH
 
 #: the kernels :func:`warm_kernels` knows
@@ -29,9 +30,7 @@ def warm_kernels(tags: Iterable[str] = KERNEL_TAGS) -> dict[str, str]:
     limit-aware step, one kernel) with the argument types the models use: trims at the
     default condition (thesis Table 4.2), then one call of each derivative and integrator and
     of each of the controller's entry points (the FMU's step, the reference's right-hand side,
-    the thesis law's evaluation).
-    Returns tag -> cache folder (:data:`hsv_components.jit.KERNEL_FOLDERS`); empty without numba.
-    ``fmus/build.py`` calls it to ship the cache inside the FMUs.
+    the thesis law's evaluation).  ``fmus/build.py`` calls it to ship the cache inside the FMUs.
 
     Parameters
     ----------
@@ -41,7 +40,7 @@ def warm_kernels(tags: Iterable[str] = KERNEL_TAGS) -> dict[str, str]:
     Returns
     -------
     dict of str to str
-        Tag -> cache folder.
+        Tag -> cache folder (:data:`hsv_components.jit.KERNEL_FOLDERS`); empty without numba.
 
     Raises
     ------
@@ -55,9 +54,10 @@ def warm_kernels(tags: Iterable[str] = KERNEL_TAGS) -> dict[str, str]:
     if not jit.JIT_ENABLED:
         return {}
     mach, altitude_m = NOMINAL_MACH, NOMINAL_ALTITUDE_M
-    if "truth_model" in tags:
+    if "truth_model" in tags or "limit_aware" in tags:  # the controller is warmed at this trim
         model = TruthModel()
         tr = trim(model, mach=mach, altitude_m=altitude_m, gamma_rad=0.0)
+    if "truth_model" in tags:
         model.loads(tr.state, tr.input)
         model.derivatives(0.0, tr.state, tr.input)
         model.advance(tr.state, tr.input, 0.01)
@@ -71,10 +71,9 @@ def warm_kernels(tags: Iterable[str] = KERNEL_TAGS) -> dict[str, str]:
         cdm.cdm_advance(design, x, u, 0.01)
         cdm.cdm_advance_adaptive(design, x, u, 0.01)
     if "limit_aware" in tags:
-        model = TruthModel()
-        tr = trim(model, mach=mach, altitude_m=altitude_m, gamma_rad=0.0)
         x = tr.state
-        meas = Measurement(mach, 0.0, float(x[1]), 0.0, altitude_m, (float(x[5]), float(x[7]), float(x[9])),
+        meas = Measurement(mach, 0.0, float(x[S.ALPHA]), 0.0, altitude_m,
+                           (float(x[S.ETA1]), float(x[S.ETA2]), float(x[S.ETA3])),
                            float(tr.input[0]), float(tr.input[1]))
         law = build_controller({})
         law.initialize(meas, mach, 0.0)
