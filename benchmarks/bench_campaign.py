@@ -25,12 +25,13 @@ start-up, once per run with 1 worker and once per run with 2, which caps the wal
 (8 t + 3) / (4 t + 3) for cases of t seconds: 1.43 for 120-s cases (t 1.7 s), 1.83 for 400-s
 ones.  The steady-state ratio leaves the start-up out.
 
-``--baseline`` also runs the 2-worker campaign with the plant on its fixed-substep RK4
-(``integrator = 0``, the plant integrator before issue 13) and prints the speed-up of the
-default over it, in the same run.
+``--baseline`` also runs the 2-worker campaign as it ran before issue 13 (the plant on its
+fixed-substep RK4, ``integrator = 0``, and the Richardson master, mode ``variable``), and
+``--richardson`` with the Richardson master alone, and print the speed-up of the default over
+each, in the same run.
 
 Run: ``python benchmarks/bench_campaign.py [--cases 8] [--flight-s 400] [--fmu-dir DIR]
-[--baseline] [--json OUT.json]`` (about 1.5 minutes on an idle 2-core machine).
+[--baseline] [--richardson] [--json OUT.json]`` (about 1.5 minutes on an idle 2-core machine).
 """
 from __future__ import annotations
 
@@ -78,10 +79,15 @@ name = "completed"
 """
 
 
-def scenario_text(cases: int, flight_s: float, plant_integrator: int | None = None) -> str:
+def scenario_text(cases: int, flight_s: float, plant_integrator: int | None = None, mode: str | None = None) -> str:
     """The campaign file; ``plant_integrator`` sets the plant's ``integrator`` parameter (0: the
-    fixed-substep RK4 of the baseline)."""
+    fixed-substep RK4 of the baseline), ``mode`` the master's mode (default: the scenario's)."""
     text = (ROOT / "scenarios" / "thesis_mach_tracking.toml").read_text()
+    if mode is not None:
+        shipped = '\nmode = "variable_embedded"\n'
+        if shipped not in text:
+            raise RuntimeError(f"thesis_mach_tracking.toml: no line {shipped.strip()!r} to replace")
+        text = text.replace(shipped, f'\nmode = "{mode}"\n', 1)
     if plant_integrator is not None:
         text = text.replace("init_flight_path_angle_deg = 0.0\n",
                             f"init_flight_path_angle_deg = 0.0\nintegrator = {int(plant_integrator)}\n", 1)
@@ -131,8 +137,11 @@ def main(argv=None) -> int:
     ap.add_argument("--fmu-dir", default=None)
     ap.add_argument("--json", default=None)
     ap.add_argument("--baseline", action="store_true",
-                    help="also run the 2-worker campaign with the plant on its fixed-substep RK4 (integrator = 0,"
-                         " the plant integrator before issue 13) and report the speed-up")
+                    help="also run the 2-worker campaign as before issue 13 (the plant on its fixed-substep RK4,"
+                         " integrator = 0, and the Richardson master, mode 'variable') and report the speed-up")
+    ap.add_argument("--richardson", action="store_true",
+                    help="also run the 2-worker campaign with the Richardson master (mode 'variable', the default"
+                         " before variable_embedded) and report the speed-up")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
         tmp = Path(tmp)
@@ -151,15 +160,20 @@ def main(argv=None) -> int:
             print(f"{workers} worker(s): {w['done']} cases in {w['wall_s']:.1f} s = {w['cases_per_min']:.2f} cases/min "
                   f"(steady state {w['steady_cases_per_min']:.2f}); mean case {w['case_wall_s_mean']:.2f} s",
                   file=sys.stderr)
+        others = []
+        if args.richardson:
+            others.append(("richardson", "Richardson master (mode 'variable')", {"mode": "variable"}))
         if args.baseline:
-            base = tmp / "bench_campaign_baseline.toml"
-            base.write_text(scenario_text(args.cases, args.flight_s, plant_integrator=0))
-            b, _ = timed_campaign(base, tmp / "baseline", 2, fmu_dir)
-            out["baseline_rk4_plant_workers_2"] = b
-            out["speedup_over_baseline"] = out["workers_2"]["cases_per_min"] / b["cases_per_min"]
-            print(f"baseline (plant on RK4), 2 workers: {b['done']} cases in {b['wall_s']:.1f} s = "
-                  f"{b['cases_per_min']:.2f} cases/min; the default is {out['speedup_over_baseline']:.2f}x faster",
-                  file=sys.stderr)
+            others.append(("baseline", "baseline (plant on RK4, Richardson master)",
+                           {"plant_integrator": 0, "mode": "variable"}))
+        for key, label, kw in others:
+            path = tmp / f"bench_campaign_{key}.toml"
+            path.write_text(scenario_text(args.cases, args.flight_s, **kw))
+            b, _ = timed_campaign(path, tmp / key, 2, fmu_dir)
+            out[f"{key}_workers_2"] = b
+            out[f"speedup_over_{key}"] = out["workers_2"]["cases_per_min"] / b["cases_per_min"]
+            print(f"{label}, 2 workers: {b['done']} cases in {b['wall_s']:.1f} s = {b['cases_per_min']:.2f} "
+                  f"cases/min; the default is {out[f'speedup_over_{key}']:.2f}x faster", file=sys.stderr)
         out["load_average_after"] = os.getloadavg()
         out["ratio"] = out["workers_2"]["cases_per_min"] / out["workers_1"]["cases_per_min"]
         out["steady_ratio"] = out["workers_2"]["steady_cases_per_min"] / out["workers_1"]["steady_cases_per_min"]

@@ -4,10 +4,12 @@
 1. The reference: :func:`hsv_components.analysis.reference.simulate` of
    :func:`~hsv_components.analysis.reference.thesis_mach_tracking` at its tight default tolerance.
 2. Side by side, ``scenarios/thesis_mach_tracking.toml`` run
-   * **as shipped** (the default mode, ``variable``: Richardson step doubling with rollback,
-     the plant on its default error-controlled integrator);
-   * **baseline**: the same with the plant on the fixed-substep RK4 it used before
-     (``integrator = 0``: the issue's "today's plant integrator and today's default mode");
+   * **as shipped** (mode ``variable_embedded``: one pass with rollback, the plant's own
+     coupling-error estimate; the plant on its default error-controlled integrator);
+   * **richardson**: the same with mode ``variable`` (Richardson step doubling with rollback,
+     the default mode before ``variable_embedded``: the issue's "today's default mode");
+   * **baseline**: as shipped with the plant on the fixed-substep RK4 it used before
+     (``integrator = 0``: the issue's "today's plant integrator");
    * ``variable_no_rollback`` (the coupling-defect mode);
    * **fixed** steps, coarse to fine (``--fixed-steps``), until one meets the targets: the
      fastest fixed step that meets them.
@@ -368,9 +370,11 @@ def main(argv=None) -> int:
     log(f"      {record['reference']['wall_s']:.1f} s, {reference.stop_reason}")
 
     runs = {}
-    log("[3/6] the scenario as shipped, the baseline (plant on RK4), variable_no_rollback")
+    log("[3/6] the scenario as shipped (variable_embedded), Richardson (mode 'variable', the default before it), "
+        "the baseline (plant on RK4), variable_no_rollback")
     shipped_sc = scenario_variant(work, "shipped", stop)
     for label, sc in (("shipped", shipped_sc),
+                      ("richardson", scenario_variant(work, "richardson", stop, mode="variable")),
                       ("baseline_rk4_plant", scenario_variant(work, "baseline_rk4_plant", stop, plant={"integrator": 0})),
                       ("variable_no_rollback", scenario_variant(work, "variable_no_rollback", stop,
                                                                 mode="variable_no_rollback"))):
@@ -400,6 +404,7 @@ def main(argv=None) -> int:
         "real_time_factor_loop": shipped["real_time_factor_loop"],
         "real_time_target_met": shipped["real_time_factor_loop"] >= REAL_TIME_TARGET,
         "speedup_over_baseline": runs["baseline_rk4_plant"]["loop_wall_s"] / shipped["loop_wall_s"],
+        "speedup_over_richardson": runs["richardson"]["loop_wall_s"] / shipped["loop_wall_s"],
         "fastest_fixed_step_s": fastest_fixed["fixed_step_s"] if fastest_fixed else None,
         "speedup_over_fastest_fixed": (fastest_fixed["loop_wall_s"] / shipped["loop_wall_s"]
                                        if fastest_fixed else None),
@@ -450,7 +455,7 @@ def main(argv=None) -> int:
     tg = record["targets"]
     print(f"  shipped: {tg['real_time_factor_loop']:.0f}x real time (target {REAL_TIME_TARGET:g}x: "
           f"{'met' if tg['real_time_target_met'] else 'NOT met'}); {tg['speedup_over_baseline']:.2f}x faster than "
-          "the baseline (plant on RK4)")
+          f"the baseline (plant on RK4), {tg['speedup_over_richardson']:.2f}x faster than Richardson (mode 'variable')")
     if tg["fastest_fixed_step_s"] is not None:
         print(f"  fastest fixed step that meets the targets: h = {tg['fastest_fixed_step_s']:g} s; the shipped run is "
               f"{tg['speedup_over_fastest_fixed']:.2f}x faster (target {FIXED_RATIO_TARGET:g}x: "

@@ -6,10 +6,12 @@ A thin adapter (STYLE G6) around the CDM fitted to the truth model
 
 Inputs (held over each doStep, zero-order hold)
     ``elevator_rad`` [rad], ``fuel_air_ratio`` [-]
-Outputs (at the end of the last step; no direct feedthrough)
+Outputs (at the end of the last step; no direct feedthrough but for the coupling errors)
     the 11 states, ``mach`` [-], ``flight_path_angle_rad`` [rad], ``dynamic_pressure_Pa`` [Pa],
     ``thrust_N_m``, ``lift_N_m``, ``drag_N_m`` [N/m] and ``pitch_moment_N_m_m`` [N m/m] of the
-    curve fits (Eq. 2.12--2.15), ``in_envelope``, ``stop_code``, ``stop_reason``, ``trim_elevator_rad``, ``trim_fuel_air_ratio``
+    curve fits (Eq. 2.12--2.15), ``in_envelope``, ``stop_code``, ``stop_reason``, ``trim_elevator_rad``, ``trim_fuel_air_ratio``,
+    ``derivative_evaluations``, the coupling-error estimates ``coupling_error_<name>``
+    (:mod:`hsv_fmu_support.plant`)
 Parameters
     as the truth-model plant, without ``choking_ratio``: the CDM has no combustor model, so
     it declares no thermal-choking output (a scenario that records one is refused by name);
@@ -89,6 +91,11 @@ class HsvCdmPlant(PlantSlave):
                                    detail=f"non-finite state components {bad} (atmosphere or fit"
                                    " out of range)")
         return x_new, h_next, evaluations
+
+    def derivative(self, x, u):
+        from hsv_components.design_model.cdm import cdm_derivatives
+        self._checker.check_input(u[0], u[1])
+        return cdm_derivatives(0.0, x, u, self._model)
 
     def evaluate(self, x, u):
         from hsv_components.design_model.cdm import forces

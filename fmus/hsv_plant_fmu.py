@@ -6,14 +6,18 @@ interface and the adapter logic are shared with the CDM plant
 
 Inputs (held over each doStep, zero-order hold)
     ``elevator_rad`` [rad], ``fuel_air_ratio`` [-]
-Outputs (at the end of the last step; no direct feedthrough)
+Outputs (at the end of the last step; no direct feedthrough but for the coupling errors)
     the 11 states ``velocity_m_s`` [m/s], ``alpha_rad`` [rad], ``pitch_rate_rad_s`` [rad/s],
     ``altitude_m`` [m], ``pitch_angle_rad`` [rad], ``eta{1,2,3}_m`` [m],
     ``eta{1,2,3}_dot_m_s`` [m/s]; ``mach`` [-], ``flight_path_angle_rad`` [rad],
     ``dynamic_pressure_Pa`` [Pa], ``thrust_N_m``, ``lift_N_m``, ``drag_N_m`` [N/m],
     ``pitch_moment_N_m_m`` [N m/m], ``choking_ratio`` [-] (combustor Tt3/Tt*, < 1),
     ``in_envelope`` (Boolean), ``stop_code`` (Integer), ``stop_reason`` (String),
-    ``trim_elevator_rad`` [rad], ``trim_fuel_air_ratio`` [-]
+    ``trim_elevator_rad`` [rad], ``trim_fuel_air_ratio`` [-], ``derivative_evaluations``
+    (Integer); ``coupling_error_<name>`` for velocity_m_s, alpha_rad, pitch_rate_rad_s,
+    altitude_m, pitch_angle_rad, mach, flight_path_angle_rad: the local error of holding the
+    inputs over the last doStep, given the inputs now set (direct feedthrough;
+    :mod:`hsv_fmu_support.plant`)
 Parameters
     ``init_mode`` (0 trim, 1 explicit state), ``init_mach`` [-], ``init_altitude_m`` [m],
     ``init_flight_path_angle_rad`` [rad], ``init_<state>``, ``vehicle_parameters_json``,
@@ -28,7 +32,7 @@ Equations
     equal classical RK4 steps, landing exactly on t + h (``integrator = 0``); or, with
     ``integrator = 1`` (the default), by ``TruthModel.advance_adaptive``: Dormand-Prince 5(4)
     steps under error control (``integrator = 2``: Tsitouras 5(4), same control), at the
-    tolerance of fmi2SetupExperiment or else ``integrator_rtol`` (default 1e-8), landing
+    tolerance of fmi2SetupExperiment or else ``integrator_rtol`` (default 1e-6), landing
     exactly on t + h, the step-size memory part of the FMU state.  A step that leaves the
     envelope (Table 2.2), the input limits (Table 2.1) or a flow regime is refused:
     fmi2Discard, the state of the last successful step kept, ``stop_code``/``stop_reason`` set
@@ -76,6 +80,9 @@ class HsvTruthModelPlant(PlantSlave):
         x_new, h_next, (_, _, evaluations) = self._model.advance_adaptive(x, u, h_s, rtol=rtol, h_try_s=h_try_s,
                                                                           pair=pair)
         return x_new, h_next, evaluations
+
+    def derivative(self, x, u):
+        return self._model.derivatives(0.0, x, u)
 
     def evaluate(self, x, u):
         ld = self._model.loads(x, u)

@@ -228,6 +228,9 @@ def case_scenario(base: Scenario, case: CasePlan, extra_columns: Iterable[str] =
         if c not in variables:
             variables.append(c)
     outputs["variables"] = variables
+    # a case's rows are read back from the .npz and a kept case keeps only the .npz: no CSV text
+    # (a 2200-s case: 22,000 rows formatted for nothing)
+    outputs["formats"] = ["npz"]
     d["scenario"]["description"] = (f"case {case.case_id} of the campaign of {base.scenario.name!r} (seed "
                                     f"{base.campaign.seed if base.campaign else '-'}); "
                                     + d["scenario"].get("description", ""))

@@ -233,7 +233,8 @@ def instantiate(sc: Scenario, paths: dict[str, Path]) -> Master:
                                     h_min_s=m.h_min_s, h_max_s=m.h_max_s, h_initial_s=m.h_initial_s,
                                     rtol=m.rtol, atol=m.atol, safety=m.safety, grow_max=m.grow_max,
                                     shrink_min=m.shrink_min),
-                                monitored=tuple(m.monitored), tolerances=m.si_tolerances())
+                                monitored=tuple(m.monitored), tolerances=m.si_tolerances(),
+                                error_estimates=dict(m.error_estimates))
         conns = [Connection.parse(c.source, c.target) for c in sc.connections]
         return Master(instances, conns, options, start_time_s=sc.scenario.start_time_s)
     except BaseException:

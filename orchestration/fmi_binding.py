@@ -250,10 +250,25 @@ class FmuInstance:
             out.append(v.valueReference)
         return out
 
-    def feedthrough_outputs(self) -> bool:
-        """Whether any output depends directly on an input (from ModelStructure/Outputs)."""
+    def feedthrough_outputs(self, names: Sequence[str] | None = None) -> bool:
+        """Whether any output (of ``names``, default all) depends directly on an input (from
+        ModelStructure/Outputs).
+
+        Parameters
+        ----------
+        names : sequence of str, optional
+            The outputs to look at (e.g. the connected ones); default every output.
+
+        Returns
+        -------
+        bool
+            True if one of them depends directly on an input.
+        """
         inputs = {v.name for v in self.md.modelVariables if v.causality == "input"}
+        wanted = None if names is None else set(names)
         for unknown in self.md.outputs:
+            if wanted is not None and unknown.variable.name not in wanted:
+                continue
             deps = unknown.dependencies
             if deps is None:  # not declared: assume the worst (FMI 2.0, 3.4)
                 if inputs:

@@ -27,6 +27,20 @@ Step-size modes (``MasterOptions.mode``):
   keeps the two-half result, a rejected one restores the states and retries smaller.  An
   ``fmi2Discard`` from an FMU is a rejection; a Discard at h_min stops the run with the FMU's
   logged reason;
+* ``"variable_embedded"``: error control with rollback in one pass, from the FMUs' own local
+  error estimates (:attr:`MasterOptions.error_estimates`; by default the output
+  ``coupling_error_<v>`` of each monitored variable's FMU, which the plant FMUs provide).  The
+  step H is taken once; then the inputs of the FMUs that own the estimates are set to the
+  outputs of the end of the step, and the estimates read: for a plant, the local error that
+  holding its inputs u_0 over the step implies when they should have moved (linearly) to u_1,
+  (H/2) [f(x, u_1) - f(x, u_0)] mapped onto the output -- the leading term of the coupling
+  error of the zero-order hold, the quantity the Richardson difference measures in the
+  project's loop (the plant, stepped first, sees in the second half only the change of its
+  inputs).  Its weighted RMS decides as in ``"variable"`` (local error ~ H^2); a rejected step
+  restores every FMU.  One doStep per FMU and one state save per accepted step, where the
+  Richardson step takes the plant 1.5 H and the others two half steps.  It propagates the
+  single step whose error it estimates, so at the same tolerance it takes more steps (1.4x on
+  the test lag, 1.3x on ``thesis_mach_tracking``);
 * ``"variable_no_rollback"``: for FMUs that cannot save state: the next step comes from the
   coupling defect |input held over the step - the source output at its end|, normalized the
   same way; nothing is retaken.
@@ -118,9 +132,16 @@ class Connection:
         return f"{self.source}.{self.source_var} -> {self.target}.{self.target_var}"
 
 
+#: the step-size modes (module docstring)
+MODES = ("fixed", "variable", "variable_embedded", "variable_no_rollback")
+#: the output of an FMU that estimates the local error of its output ``v``, by default
+#: (:attr:`MasterOptions.error_estimates`): the plant FMUs' coupling-error outputs
+ERROR_ESTIMATE_PREFIX = "coupling_error_"
+
+
 @dataclass(frozen=True)
 class MasterOptions:
-    mode: str = "variable"  # "fixed" | "variable" | "variable_no_rollback"
+    mode: str = "variable"  # "fixed" | "variable" | "variable_embedded" | "variable_no_rollback"
     exchange: str = "gauss_seidel"  # | "jacobi"
     fixed_step_s: float = 0.01
     step_control: StepControlParams = field(default_factory=StepControlParams)
@@ -131,14 +152,20 @@ class MasterOptions:
     #: ``step_control``; a name must be monitored (or, in variable_no_rollback mode, a
     #: connection source)
     tolerances: dict = field(default_factory=dict)
+    #: variable_embedded mode: monitored variable "instance.variable" -> the output
+    #: "instance.output" that estimates its local error over the last step (default, for each
+    #: monitored variable: its FMU's output ``coupling_error_<variable>``, the plants' own)
+    error_estimates: dict = field(default_factory=dict)
     #: variable modes: restart the step size at ``h_initial_s`` after each event of
     #: :meth:`Master.run` (``events_s``), as an ODE solver restarts after a discontinuity
     restart_at_events: bool = True
 
     def __post_init__(self) -> None:
-        if self.mode not in ("fixed", "variable", "variable_no_rollback"):
-            raise MasterError(f"MasterOptions.mode={self.mode!r}: allowed 'fixed', 'variable', "
-                              "'variable_no_rollback'")
+        if self.mode not in MODES:
+            raise MasterError(f"MasterOptions.mode={self.mode!r}: allowed {', '.join(map(repr, MODES))}")
+        if self.error_estimates and self.mode != "variable_embedded":
+            raise MasterError(f"MasterOptions.error_estimates={self.error_estimates!r}: only for mode "
+                              f"'variable_embedded' (mode is {self.mode!r})")
         if self.exchange not in ("gauss_seidel", "jacobi"):
             raise MasterError(f"MasterOptions.exchange={self.exchange!r}: allowed 'gauss_seidel', 'jacobi'")
         if not (self.fixed_step_s > 0.0):
@@ -214,11 +241,13 @@ class Master:
             self.instances[inst].real_refs([var])  # a Real variable, or MasterError
             parsed_mon.append((inst, var))
         self.monitored_names = list(mon)
-        # the exchange batch of every FMU: its connected outputs, then its monitored ones
+        estimates = self._error_estimate_refs(parsed_mon)
+        # the exchange batch of every FMU: its connected outputs, then its monitored ones, then
+        # their error estimates (variable_embedded)
         wanted: dict[str, list[str]] = {n: [] for n in self.instances}
         for c in self.connections:
             wanted[c.source].append(c.source_var)
-        for inst, var in parsed_mon:
+        for inst, var in parsed_mon + estimates:
             wanted[inst].append(var)
         pos = {n: self.instances[n].set_exchange_outputs(v) for n, v in wanted.items()}
         # per target FMU: one input batch (its connected inputs, in connection order) and, per
@@ -233,11 +262,16 @@ class Master:
                 by_src.setdefault(c.source, []).append((pos[c.source][c.source_var], j))
             self._in_plan[n] = [(self.instances[s], tuple(p)) for s, p in by_src.items()]
         self._monitored = [(self.instances[i], pos[i][v]) for i, v in parsed_mon]
+        self._estimates = [(self.instances[i], pos[i][v]) for i, v in estimates]
         # the coupling defect of variable_no_rollback: every connection, targets in exchange
         # order, connections in their given order (the order of the sum in the error norm)
         self._defect_refs = [(self.instances[c.source], pos[c.source][c.source_var])
                              for n in self.order for c in self.connections if c.target == n]
         self._steps_in_order = [(self.instances[n], self._in_batch[n], self._in_plan[n]) for n in self.order]
+        # variable_embedded: the FMUs whose estimates are read, their inputs set first to the
+        # outputs of the end of the step (the estimates depend on them)
+        owners = {i for i, _ in estimates}
+        self._estimate_inputs = [e for e in self._steps_in_order if e[0].name in owners and e[1] is not None]
         # the full step of the Richardson estimate steps only the FMUs the monitored values
         # depend on within the step (variable mode)
         needed = set(self.estimate_components({i for i, _ in parsed_mon}))
@@ -246,9 +280,37 @@ class Master:
         self._shared_first_half = frozenset(id(self.instances[n]) for n in shared)
         self._halves_first = [e for e in self._steps_in_order if e[0].name not in shared]
         for inst in self.instances.values():
-            inst.no_set_state_prior = 0 if self.options.mode == "variable" else 1
+            inst.no_set_state_prior = 0 if self.options.mode in ("variable", "variable_embedded") else 1
         self.controller = StepController(self.options.step_control)
         self._mon_rtol, self._mon_atol = self._tolerances(list(mon), self._defect_names())
+
+    def _error_estimate_refs(self, parsed_mon: list[tuple[str, str]]) -> list[tuple[str, str]]:
+        """variable_embedded: the (instance, output) estimating each monitored variable's local
+        error, checked (a Real output of a component); [] in the other modes."""
+        if self.options.mode != "variable_embedded":
+            return []
+        given = dict(self.options.error_estimates)
+        monitored = {f"{i}.{v}" for i, v in parsed_mon}
+        stray = sorted(k for k in given if k not in monitored)
+        if stray:
+            raise MasterError(f"error_estimates for {stray}: not monitored; allowed: the monitored variables "
+                              f"{sorted(monitored)}")
+        out, problems = [], []
+        for inst, var in parsed_mon:
+            ref = given.get(f"{inst}.{var}", f"{inst}.{ERROR_ESTIMATE_PREFIX}{var}")
+            e_inst, _, e_var = str(ref).partition(".")
+            v = self.instances[e_inst].variables.get(e_var) if e_inst in self.instances else None
+            if v is None or v.causality != "output" or v.type != "Real":
+                what = ("no component " + repr(e_inst) if e_inst not in self.instances else
+                        f"{e_inst} has no Real output {e_var!r}")
+                problems.append(f"monitored {inst}.{var}: its error estimate {ref!r} does not exist ({what}); "
+                                f"name an output that estimates its local error in error_estimates, or use "
+                                f"mode 'variable' (Richardson)")
+                continue
+            out.append((e_inst, e_var))
+        if problems:
+            raise MasterError("mode='variable_embedded': " + "; ".join(problems))
+        return out
 
     def estimate_components(self, owners: set[str]) -> list[str]:
         """The components whose step the outputs of ``owners`` at the end of a macro step
@@ -410,9 +472,9 @@ class Master:
             if mode != "fixed" and not inst.can_handle_variable_step:
                 problems.append(f"component {inst.name!r} cannot handle variable communication steps "
                                 f"(canHandleVariableCommunicationStepSize=false); use mode='fixed'")
-            if mode == "variable" and not inst.can_get_set_state:
+            if mode in ("variable", "variable_embedded") and not inst.can_get_set_state:
                 problems.append(f"component {inst.name!r} cannot save its state (canGetAndSetFMUstate="
-                                f"false): mode='variable' needs rollback; use 'variable_no_rollback'")
+                                f"false): mode={mode!r} needs rollback; use 'variable_no_rollback'")
         if problems:
             raise MasterError("; ".join(problems))
 
@@ -422,7 +484,10 @@ class Master:
         for c in self.connections:
             if c.source != c.target:
                 deps[c.target].add(c.source)
-        feed = {n: self.instances[n].feedthrough_outputs() for n in names}
+        # only the connected outputs matter: an output no connection carries (a plant's
+        # coupling-error estimates, which depend on its inputs) cannot close a loop
+        connected = {n: [c.source_var for c in self.connections if c.source == n] for n in names}
+        feed = {n: self.instances[n].feedthrough_outputs(connected[n]) for n in names}
         order: list[str] = []
         remaining = list(names)
         while remaining:
@@ -698,6 +763,8 @@ class Master:
                 else:
                     if mode == "variable":
                         proposal, clean = self._variable_step(step)
+                    elif mode == "variable_embedded":
+                        proposal, clean = self._embedded_step(step)
                     else:
                         proposal, clean = self._no_rollback_step(step), True
                     # a step cut short to land on a stop point says nothing against the intended h
@@ -824,13 +891,7 @@ class Master:
                                        self._mon_rtol, self._mon_atol)
                     accepted, proposal = ctl.propose(err, step)
                 else:
-                    self.stats.discards += 1
-                    accepted, proposal = False, ctl.clamp(step // 4)
-                    if step <= ctl.h_min_ticks:
-                        if moved:
-                            self._restore(saved)
-                        raise RunStopped(f"fmi2Discard at t={self.time_s():.9g} s at the smallest step "
-                                         f"{to_seconds(step):.6g} s: {self._discard_reason()}")
+                    accepted, proposal = False, self._discarded(step, saved if moved else None)
                 if accepted:
                     self.t_ticks += step
                     self._account(step)
@@ -839,6 +900,58 @@ class Master:
                 self.stats.rejected_steps += 1
                 if moved:
                     self._restore(saved)
+                if step <= ctl.h_min_ticks:
+                    raise RunStopped(f"the error tolerance cannot be met at t={self.time_s():.9g} s even at "
+                                     f"h_min_s={sc.h_min_s:g} s")
+                step = min(step, max(proposal, ctl.h_min_ticks))
+        finally:
+            self._free(saved)
+
+    def _discarded(self, step: int, restore: list | None) -> int:
+        """An attempt an FMU discarded (variable modes): counted; at h_min the run stops with the
+        FMU's reason, the states of ``restore`` (the start of the step) set back first; else the
+        step to retry with."""
+        ctl = self.controller
+        self.stats.discards += 1
+        if step <= ctl.h_min_ticks:
+            if restore is not None:
+                self._restore(restore)
+            raise RunStopped(f"fmi2Discard at t={self.time_s():.9g} s at the smallest step "
+                             f"{to_seconds(step):.6g} s: {self._discard_reason()}")
+        return ctl.clamp(step // 4)
+
+    def _embedded_step(self, step: int) -> tuple[int, bool]:
+        """One pass with rollback, the error from the FMUs' own estimates; (proposed next step,
+        accepted at first try).
+
+        The step is taken once (the exchange of the mode); then the inputs of the FMUs that
+        own the estimates are set to the outputs of the end of the step and the estimates read
+        (for the plants: the local error that holding the inputs over the step implies, given
+        the inputs they should have followed).  Their weighted RMS over the monitored values
+        decides; a rejected step restores every FMU and retries smaller."""
+        ctl = self.controller
+        sc = self.options.step_control
+        first_try = True
+        t = self.t_ticks
+        saved = self._save()
+        set_inputs = self._set_inputs
+        try:
+            while True:
+                if self._macro_step(t, step):
+                    for inst, batch, plan in self._estimate_inputs:
+                        set_inputs(inst, batch, plan)
+                    err = weighted_rms([abs(inst.outputs()[i]) for inst, i in self._estimates],
+                                       self._monitored_values(), self._mon_rtol, self._mon_atol)
+                    accepted, proposal = ctl.propose(err, step)
+                else:
+                    accepted, proposal = False, self._discarded(step, saved)
+                if accepted:
+                    self.t_ticks += step
+                    self._account(step)
+                    return proposal, first_try
+                first_try = False
+                self.stats.rejected_steps += 1
+                self._restore(saved)
                 if step <= ctl.h_min_ticks:
                     raise RunStopped(f"the error tolerance cannot be met at t={self.time_s():.9g} s even at "
                                      f"h_min_s={sc.h_min_s:g} s")

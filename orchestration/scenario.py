@@ -244,7 +244,7 @@ def _unique(what: str, items: list) -> list:
 
 
 class MasterSettings(_Strict):
-    mode: Literal["fixed", "variable", "variable_no_rollback"] = "variable"
+    mode: Literal["fixed", "variable", "variable_embedded", "variable_no_rollback"] = "variable"
     exchange: Literal["gauss_seidel", "jacobi"] = "gauss_seidel"
     fixed_step_s: float = Field(default=0.01, gt=0.0, le=10.0)
     h_min_s: float = Field(default=1e-4, gt=0.0)
@@ -259,6 +259,10 @@ class MasterSettings(_Strict):
     #: per-variable tolerances of monitored variables, e.g.
     #: ``[master.tolerances] "plant.alpha_rad" = { rtol = 1e-5, atol_deg = 1e-4 }``
     tolerances: dict[str, VariableTolerance] = Field(default_factory=dict)
+    #: variable_embedded: monitored variable -> the output estimating its local error, e.g.
+    #: ``[master.error_estimates] "plant.alpha_rad" = "plant.coupling_error_alpha_rad"`` (the
+    #: default for every monitored variable "c.v": "c.coupling_error_v")
+    error_estimates: dict[str, str] = Field(default_factory=dict)
 
     def si_tolerances(self) -> dict[str, tuple[float | None, float | None]]:
         return {k: v.si(k) for k, v in self.tolerances.items()}
@@ -404,6 +408,15 @@ class Scenario(_Strict):
                 tol.si(k)
             except ValueError as exc:
                 out.append(f"master.tolerances.{k!r}: {exc}")
+        if self.master.error_estimates and self.master.mode != "variable_embedded":
+            out.append(f"master.error_estimates: only for mode 'variable_embedded' (mode is {self.master.mode!r})")
+        for k, v in self.master.error_estimates.items():
+            for what, ref in (("key", k), ("value", v)):
+                if ref.split(".", 1)[0] not in names or "." not in ref:
+                    out.append(f"master.error_estimates {what} {ref!r}: must be 'component.variable' of a "
+                               f"component in {sorted(names)}")
+            if k not in allowed:
+                out.append(f"master.error_estimates.{k!r}: not a monitored variable; allowed: {sorted(allowed)}")
         out += self._resource_problems()
         if self.campaign is not None:
             out += self.campaign.problems(self)
@@ -691,6 +704,10 @@ def check_against_fmus(sc: Scenario, variables: dict[str, dict[str, tuple]], sou
             probs.append(f"master.monitored: {v!r} is a {info.type} {info.causality}; allowed: a Real output")
     for v in sc.master.tolerances:
         look("master.tolerances", v)
+    for v in sc.master.error_estimates.values():
+        info = look("master.error_estimates", v)
+        if info and (info.causality != "output" or info.type != "Real"):
+            probs.append(f"master.error_estimates: {v!r} is a {info.type} {info.causality}; allowed: a Real output")
     # the tolerances of the default monitored variables, now that the dependencies are known
     if not sc.master.monitored and sc.master.tolerances:
         sources = [c.source for c in sc.connections]

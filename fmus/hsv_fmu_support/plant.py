@@ -19,9 +19,29 @@ state of :data:`hsv_components.state.STATE_NAMES`, ``mach``, ``flight_path_angle
 ``pitch_moment_multiplier``, ``thrust_multiplier``, ``combustion_efficiency_multiplier``,
 ``mass_multiplier``, ``pitch_inertia_multiplier`` (nominal 1; ``docs/truth_model.md``).
 
-No direct feedthrough: the outputs after a doStep are the state at the end of the step and the
-loads at that state with the inputs *held during the step*; inputs set afterwards change
-nothing until the next doStep (``dependencies=""`` for every output).
+No direct feedthrough but for the coupling-error estimates: the outputs after a doStep are the
+state at the end of the step and the loads at that state with the inputs *held during the
+step*; inputs set afterwards change nothing until the next doStep (``dependencies=""``).
+
+Coupling-error estimates (``coupling_error_<output>`` for V, alpha, Q, h, theta, M, gamma;
+direct feedthrough on the two inputs; the estimate of the master's ``variable_embedded``
+mode).  A doStep of h holds u_0; the coupled system's input moves meanwhile, to u_1 at the end
+(the value the host sets next).  With u(t + s) = u_0 + (u_1 - u_0) s / h, the state's local
+error of the hold is, for the linearization x' = A x + B u over the step,
+
+    dx = int_0^h e^(A (h - s)) B (u_1 - u_0) s / h ds = (h / 2) df + (h^2 / 6) A df + O(h^3 df),
+
+with df = f(x, u_1) - f(x, u_0) = B (u_1 - u_0).  The second term carries the input's effect
+through the states it drives first: an elevator change moves Q directly but alpha mostly
+through Q (at h = 0.05 s the first term alone gives a tenth of alpha's error, measured).  A df
+is a difference of f along d1 = (h / 2) df itself, so
+
+    dx = d1 + (h / 3) [f(x + d1, u_0) - f(x, u_0)],
+
+at the end state x: three evaluations of the derivative when the host reads the estimates
+after setting new inputs.  dM = dV M / V, dgamma = dtheta - dalpha.  Right after a doStep
+(inputs unchanged) the estimates are 0; for inputs outside the model's domain they are 0 too:
+the next doStep refuses those inputs with the reason.
 """
 from __future__ import annotations
 
@@ -112,6 +132,18 @@ _PITCH_ANGLE, _ALPHA = int(StateIndex.PITCH_ANGLE), int(StateIndex.ALPHA)
 _LOAD_INITIAL_DEPS = (PARAMETERS, INPUTS)
 
 
+#: the outputs that have a coupling-error estimate ``coupling_error_<name>`` (and its unit)
+COUPLING_ERROR_OUTPUTS = (("velocity_m_s", "m/s"), ("alpha_rad", "rad"), ("pitch_rate_rad_s", "rad/s"),
+                          ("altitude_m", "m"), ("pitch_angle_rad", "rad"), ("mach", "-"),
+                          ("flight_path_angle_rad", "rad"))
+COUPLING_ERROR_PREFIX = "coupling_error_"
+_COUPLING_STATES = tuple((COUPLING_ERROR_PREFIX + n, int(getattr(StateIndex, i)))
+                         for n, i in (("velocity_m_s", "VELOCITY"), ("alpha_rad", "ALPHA"),
+                                      ("pitch_rate_rad_s", "PITCH_RATE"), ("altitude_m", "ALTITUDE"),
+                                      ("pitch_angle_rad", "PITCH_ANGLE")))
+_VELOCITY = int(StateIndex.VELOCITY)
+
+
 def plant_variables(model_kind: str, choking: VarSpec | None,
                     input_start: tuple[float, float] = (0.0, 0.5)) -> tuple[VarSpec, ...]:
     """The plant interface table (both plants; ``choking`` is the model's choking_ratio entry,
@@ -169,6 +201,14 @@ def plant_variables(model_kind: str, choking: VarSpec | None,
         integer("derivative_evaluations", "output", "evaluations of the model's derivative by the"
                 " integrator since initialization, on the path of accepted doSteps (part of the"
                 " FMU state: a step undone by fmi2SetFMUstate is not counted)", min=0),
+        *[real(COUPLING_ERROR_PREFIX + name, "output", f"local error of {name} over the last doStep"
+               f" that holding the inputs implies, given the inputs now set ({unit}): for a true"
+               " input moving linearly from the held value to the one now set, (h/2) df + (h^2/6) A df,"
+               " df = f(x, u_now) - f(x, u_held), mapped onto the output (0 right after a doStep;"
+               " 0 when the new inputs are outside the model's domain, which the next doStep"
+               " refuses with its reason); the error estimate of the master's variable_embedded mode",
+               depends_on=("elevator_rad", "fuel_air_ratio"))
+          for name, unit in COUPLING_ERROR_OUTPUTS],
         real("trim_elevator_rad", "output", "elevator of the initial trim [rad] (init_mode 0;"
              " init_mode 1: the elevator_rad input at initialization), to start the actuator"
              " and the controller without a transient", min=de_lo, max=de_hi,
@@ -275,15 +315,19 @@ class PlantSlave(HsvSlave):
 
     #: ``_h_next``: the error-controlled integrator's step-size memory (part of the FMU state, so
     #: that a restored state continues bit for bit)
-    STATE_ATTRIBUTES = ("_x", "_u_held", "_h_next")
+    STATE_ATTRIBUTES = ("_x", "_u_held", "_h_next", "_h_last")
 
     REAL_BLOCK = _REAL_OUTPUTS
+    #: the coupling-error outputs depend directly on the inputs (every other output does not):
+    #: inputs set after a doStep make the next get recompute them (refresh_outputs)
+    FEEDTHROUGH = True
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._x = np.zeros(len(STATE_NAMES))
         self._u_held = (0.0, 0.0)
         self._h_next = 0.0
+        self._h_last = 0.0  # the last doStep's size (0 before the first): the coupling error's h
         self._setup_rtol: float | None = None
         self._model = None
         self._model_key = None
@@ -299,6 +343,10 @@ class PlantSlave(HsvSlave):
 
     def advance(self, x: np.ndarray, u: tuple[float, float], h_s: float) -> np.ndarray:
         """The state after ``h_s`` with ``u`` held (a new array; raises OutOfDomainError)."""
+        raise NotImplementedError
+
+    def derivative(self, x: np.ndarray, u: tuple[float, float]) -> np.ndarray:
+        """d x / d t at a state and input (raises OutOfDomainError outside the model's domain)."""
         raise NotImplementedError
 
     def evaluate(self, x: np.ndarray, u: tuple[float, float]) -> tuple[float, ...]:
@@ -350,6 +398,8 @@ class PlantSlave(HsvSlave):
                              f" ({'fmi2SetupExperiment' if self._setup_rtol is not None else 'integrator_rtol'})"
                              " is outside the allowed range [1e-14, 0.01]")
         self._h_next = 0.0
+        self._h_last = 0.0
+        self._zero_coupling_errors()
         self.derivative_evaluations = 0
         compiled_before = _compile_stats()
         h_max = self.internal_step_max_s
@@ -430,11 +480,41 @@ class PlantSlave(HsvSlave):
             return False
         self._x = x
         self._u_held = u
+        self._h_last = step_size
         self.derivative_evaluations += evaluations
         self._write_outputs(x, loads)
+        self._zero_coupling_errors()  # the inputs are the held ones: no defect yet
         if self.stop_code:
             self._set_stop(0, "")
         return True
+
+    def _zero_coupling_errors(self) -> None:
+        for name, _ in COUPLING_ERROR_OUTPUTS:
+            setattr(self, COUPLING_ERROR_PREFIX + name, 0.0)
+
+    def refresh_outputs(self) -> None:
+        """Inputs were set after the last doStep: the coupling-error outputs for them (every
+        other output is the state and loads of that step, with the inputs it held)."""
+        u_now = (float(self.elevator_rad), float(self.fuel_air_ratio))
+        h = self._h_last
+        if h == 0.0 or u_now == self._u_held:
+            self._zero_coupling_errors()
+            return
+        x = self._x
+        try:
+            f0 = self.derivative(x, self._u_held)
+            d1 = (0.5 * h) * (self.derivative(x, u_now) - f0)
+            # the second term, (h^2 / 6) A d f, with A d f by a difference along d1 itself
+            dx = d1 + (h / 3.0) * (self.derivative(x + d1, self._u_held) - f0)
+        except OutOfDomainError:
+            self._zero_coupling_errors()  # the next doStep refuses these inputs, with the reason
+            return
+        for name, i in _COUPLING_STATES:
+            setattr(self, name, float(dx[i]))
+        # M = V / a(h): a's change over the altitude error (second order, well under 1 mm) is
+        # left out
+        self.coupling_error_mach = float(dx[_VELOCITY]) * self.mach / float(x[_VELOCITY])
+        self.coupling_error_flight_path_angle_rad = float(dx[_PITCH_ANGLE] - dx[_ALPHA])
 
     def _set_stop(self, code: int, reason: str) -> None:
         self.stop_code = code

@@ -91,10 +91,15 @@ def test_ranges_where_limits_exist(model_descriptions):
 
 @pytest.mark.parametrize("name", ALL_FMUS)
 def test_model_structure_declares_no_direct_feedthrough(fmu_paths, model_descriptions, name):
+    """No output depends on an input directly, but for the plants' coupling-error estimates,
+    which depend on both inputs (and no connection carries them)."""
     md = model_descriptions[name]
     outputs = {v.name for v in md.modelVariables if v.causality == "output"}
     assert {u.variable.name for u in md.outputs} == outputs
-    assert all(u.dependencies == [] for u in md.outputs)  # dependencies="" (not omitted)
+    estimates = [u for u in md.outputs if u.variable.name.startswith("coupling_error_")]
+    assert len(estimates) == (7 if name in (PLANT, CDM_PLANT) else 0)
+    assert all(u.dependencies == [] for u in md.outputs if u not in estimates)  # dependencies="" (not omitted)
+    assert all({d.name for d in u.dependencies} == {"elevator_rad", "fuel_air_ratio"} for u in estimates)
     assert {u.variable.name for u in md.initialUnknowns} == outputs
     params = {v.name for v in md.modelVariables if v.causality == "parameter"}
     inputs = {v.name for v in md.modelVariables if v.causality == "input"}

@@ -71,13 +71,71 @@ def test_variable_steps_land_exactly_and_equal_truth_model_advance(open_fmu, tru
     p.step(0.01)  # the next communication point is accepted: every step landed on its end
 
 
-def test_no_direct_feedthrough(open_fmu, truth_trim):
+def _outputs_but_coupling_errors(p) -> np.ndarray:
+    return np.array([p.get(v.name) for v in p.md.modelVariables if v.causality == "output"
+                     and v.type == "Real" and not v.name.startswith("coupling_error_")])
+
+
+@pytest.mark.parametrize("fmu", [PLANT, CDM_PLANT])
+def test_no_direct_feedthrough_but_for_the_coupling_errors(open_fmu, truth_trim, fmu):
     _, tr = truth_trim
-    p = open_fmu(PLANT).initialize(elevator_rad=tr.elevator_rad, fuel_air_ratio=tr.fuel_air_ratio)
+    p = open_fmu(fmu).initialize(elevator_rad=tr.elevator_rad, fuel_air_ratio=tr.fuel_air_ratio)
     p.step(0.01)
-    before = p.real_outputs()
-    p.set(elevator_rad=tr.elevator_rad + 5 * DEG, fuel_air_ratio=0.3)
-    assert np.array_equal(p.real_outputs(), before)
+    before = _outputs_but_coupling_errors(p)
+    assert p.get("coupling_error_alpha_rad") == 0.0  # the inputs are the held ones
+    p.set(elevator_rad=tr.elevator_rad + 0.5 * DEG, fuel_air_ratio=tr.fuel_air_ratio - 0.01)
+    assert np.array_equal(_outputs_but_coupling_errors(p), before)
+    assert p.get("coupling_error_alpha_rad") != 0.0 and p.get("coupling_error_pitch_rate_rad_s") != 0.0
+    assert p.get("coupling_error_flight_path_angle_rad") == (p.get("coupling_error_pitch_angle_rad")
+                                                             - p.get("coupling_error_alpha_rad"))
+    deps = {u.variable.name: {d.name for d in (u.dependencies or [])} for u in p.md.outputs}
+    assert deps["coupling_error_mach"] == {"elevator_rad", "fuel_air_ratio"}
+    assert deps["alpha_rad"] == set()
+
+
+def _ramp_state(model, x0, u0, u1, h, n=100):
+    """The state after h with the input moving linearly from u0 to u1 (n held pieces, midpoints)."""
+    x = x0.copy()
+    for k in range(n):
+        u = u0 + (u1 - u0) * (k + 0.5) / n
+        x, _, _ = model.advance_adaptive(x, u, h / n, rtol=1e-11)
+    return x
+
+
+@pytest.mark.parametrize("h", [0.05, 0.01])
+def test_the_coupling_errors_are_the_local_error_of_the_held_input(open_fmu, truth_trim, h):
+    """From the trim, one doStep of h with the trim input held, then the inputs of a ramp's end:
+    the estimates match the difference between the ramp's state and the held one (to leading
+    order in h: within 12 % at 0.05 s, 3 % at 0.01 s), for V, alpha, Q and M."""
+    model, tr = truth_trim
+    u0 = np.array(tr.input, dtype=float)
+    u1 = u0 + np.array([0.2 * DEG, -0.02])
+    p = open_fmu(PLANT).initialize(integrator_rtol=1e-11)
+    p.step(h)
+    x_held = _state(p)
+    p.set(elevator_rad=u1[0], fuel_air_ratio=u1[1])
+    true = _ramp_state(model, tr.state, u0, u1, h) - x_held
+    tol = 0.12 if h > 0.02 else 0.03
+    for name, i in (("velocity_m_s", StateIndex.VELOCITY), ("alpha_rad", StateIndex.ALPHA),
+                    ("pitch_rate_rad_s", StateIndex.PITCH_RATE)):
+        assert p.get("coupling_error_" + name) == pytest.approx(true[i], rel=tol), name
+    a = model.atmosphere_state(x_held[StateIndex.ALTITUDE])[3]
+    assert p.get("coupling_error_mach") == pytest.approx(true[StateIndex.VELOCITY] / a, rel=tol)
+
+
+def test_the_coupling_errors_are_part_of_the_fmu_state(open_fmu):
+    p = open_fmu(PLANT).initialize()
+    p.step(0.05)
+    held = p.get("elevator_rad")
+    p.set(elevator_rad=held + 0.2 * DEG)
+    est = p.get("coupling_error_alpha_rad")
+    assert est != 0.0
+    state = p.fmu.getFMUstate()
+    p.set(elevator_rad=held)
+    assert p.get("coupling_error_alpha_rad") == 0.0
+    p.fmu.setFMUstate(state)
+    assert p.get("coupling_error_alpha_rad") == est
+    p.fmu.freeFMUstate(state)
 
 
 def _first_discard(p, h=0.05, t_max=20.0):

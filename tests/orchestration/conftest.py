@@ -47,6 +47,8 @@ def _lag_table():
         real("t_end_s", "output", "end of the last accepted step [s]", depends_on=(),
              initial_depends_on=()),
         integer("steps", "output", "accepted doSteps", depends_on=(), initial_depends_on=()),
+        real("coupling_error_x", "output", "local error of x from holding u over the last step [-]",
+             depends_on=("u",), initial_depends_on=()),
     )
 
 

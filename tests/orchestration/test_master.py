@@ -45,13 +45,14 @@ def analytic_x(t, r_steps=()):
 
 def make_master(slave_fmus, *, mode="variable", exchange="gauss_seidel", fixed_step_s=0.01,
                 lag="lag", discard_above_s=0.0, monitored=(), restart_at_events=True, tolerances=None,
-                **step_control) -> Master:
+                error_estimates=None, **step_control) -> Master:
     sc = dict(h_min_s=1e-5, h_max_s=0.1, h_initial_s=1e-3, rtol=1e-4, atol=1e-6)
     sc.update(step_control)
     instances = [FmuInstance("lag", str(slave_fmus[lag])), FmuInstance("gain", str(slave_fmus["gain"]))]
     opts = MasterOptions(mode=mode, exchange=exchange, fixed_step_s=fixed_step_s,
                          step_control=StepControlParams(**sc), monitored=tuple(monitored),
-                         restart_at_events=restart_at_events, tolerances=dict(tolerances or {}))
+                         restart_at_events=restart_at_events, tolerances=dict(tolerances or {}),
+                         error_estimates=dict(error_estimates or {}))
     try:
         m = Master(instances, LOOP, opts)
         m.initialize({"lag": {"a_1_s": A, "b_1_s": B, "x0": X0, "discard_above_s": discard_above_s},
@@ -280,6 +281,110 @@ def test_the_step_doubling_estimate_tracks_the_true_local_error(slave_fmus):
 
 
 # ---------------------------------------------------------------------------------------
+# variable_embedded: one pass, the lag's own estimate (coupling_error_x)
+def test_the_error_falls_with_the_tolerance_in_embedded_mode(slave_fmus):
+    """The same first-order behaviour as Richardson: global error ~ sqrt(tol).  It propagates
+    the single step whose error it estimates, where Richardson keeps the more accurate halves:
+    measured 1.4x Richardson's steps and error at each tolerance (1.0e-3 against 7.1e-4 at 1e-5)."""
+    errs = [max_error(slave_fmus, mode="variable_embedded", rtol=tol, atol=tol) for tol in (1e-3, 1e-4, 1e-5)]
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 2e-3
+    assert errs[0] / errs[2] > 5.0
+
+
+def test_the_embedded_estimate_is_the_true_local_error_to_leading_order(slave_fmus):
+    """One Gauss-Seidel step of h from x0 (r = 0): the lag holds u0 = -k x0, the continuous
+    loop is x0 exp(-(a + b k) h).  The lag's estimate for the u set after the step (the gain's
+    new output) must match the true local error x_exact - x_cosim, to leading order in h."""
+    ratios = []
+    for h in (0.02, 0.005):
+        m = make_master(slave_fmus, mode="fixed")
+        try:
+            m.advance(h)
+            x1 = m.instances["lag"].get_value("x")
+            m.set_input("lag", "u", m.instances["gain"].get_value("y"))
+            est = m.instances["lag"].get_value("coupling_error_x")
+        finally:
+            m.terminate()
+        true = X0 * math.exp(-RATE * h) - x1
+        ratios.append(est / true)
+    assert abs(ratios[1] - 1.0) < abs(ratios[0] - 1.0) < 0.1
+    assert abs(ratios[1] - 1.0) < 0.03
+
+
+def test_the_embedded_mode_takes_one_pass_per_accepted_step(slave_fmus):
+    m = make_master(slave_fmus, mode="variable_embedded", rtol=1e-4, atol=1e-6)
+    try:
+        run_loop(m)
+        st = m.stats
+    finally:
+        m.terminate()
+    assert st.do_steps["lag"] == st.do_steps["gain"] == st.accepted_steps + st.rejected_steps + st.discards
+    v = make_master(slave_fmus, mode="variable", rtol=1e-4, atol=1e-6)
+    try:
+        run_loop(v)
+        assert v.stats.do_steps["gain"] == 2 * (v.stats.accepted_steps + v.stats.rejected_steps)
+    finally:
+        v.terminate()
+
+
+def test_a_rejected_embedded_step_restores_every_fmu_exactly(slave_fmus):
+    """A run with rejections equals, bit for bit, a fixed-step replay of its accepted steps."""
+    cols = ("lag.x", "lag.t_end_s", "lag.steps", "gain.y")
+    m = make_master(slave_fmus, mode="variable_embedded", h_initial_s=0.1, h_max_s=0.1, rtol=1e-6, atol=1e-6)
+    try:
+        read = m.reader(list(cols))
+        seen = []
+        m.run(1.0, on_step=lambda t, h, ok: seen.append((to_ticks(h), read())))
+        assert m.stats.rejected_steps > 0
+    finally:
+        m.terminate()
+    r = make_master(slave_fmus, mode="fixed")
+    try:
+        read = r.reader(list(cols))
+        for h, values in seen:
+            r.advance(to_seconds(h))
+            assert read() == values
+    finally:
+        r.terminate()
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(monitored=("gain.y",)), r"mode='variable_embedded': monitored gain.y: its error estimate "
+                                  r"'gain.coupling_error_y' does not exist \(gain has no Real output "
+                                  r"'coupling_error_y'\); name an output"),
+    (dict(error_estimates={"lag.x": "lag.steps"}), r"its error estimate 'lag.steps' does not exist"),
+    (dict(error_estimates={"gain.y": "lag.coupling_error_x"}), r"error_estimates for \['gain.y'\]: not monitored"),
+])
+def test_bad_error_estimates_are_refused_with_the_variable(slave_fmus, kw, match):
+    instances = [FmuInstance("lag", str(slave_fmus["lag"])), FmuInstance("gain", str(slave_fmus["gain"]))]
+    try:
+        with pytest.raises(MasterError, match=match):
+            Master(instances, LOOP, MasterOptions(mode="variable_embedded", monitored=kw.get("monitored", ()),
+                                                  error_estimates=kw.get("error_estimates", {})))
+    finally:
+        for i in instances:
+            i.close()
+
+
+def test_error_estimates_outside_the_embedded_mode_are_refused():
+    with pytest.raises(MasterError, match=r"error_estimates=.*only for mode 'variable_embedded' \(mode is "
+                                          r"'variable'\)"):
+        MasterOptions(mode="variable", error_estimates={"lag.x": "lag.coupling_error_x"})
+
+
+def test_the_embedded_mode_refuses_a_slave_that_cannot_save_its_state(slave_fmus):
+    lag = FmuInstance("lag", str(slave_fmus["lag_no_state"]))
+    gain = FmuInstance("gain", str(slave_fmus["gain"]))
+    try:
+        with pytest.raises(MasterError, match=r"mode='variable_embedded' needs rollback"):
+            Master([lag, gain], LOOP, MasterOptions(mode="variable_embedded"))
+    finally:
+        lag.close()
+        gain.close()
+
+
+# ---------------------------------------------------------------------------------------
 def test_a_slave_that_discards_long_steps_makes_the_master_shrink_and_succeed(slave_fmus):
     m = make_master(slave_fmus, discard_above_s=0.01, h_initial_s=0.05, rtol=1e-3, atol=1e-3)
     try:
@@ -325,7 +430,7 @@ def test_a_discard_in_fixed_mode_stops_the_run_with_the_reason(slave_fmus):
 
 
 # ---------------------------------------------------------------------------------------
-@pytest.mark.parametrize("mode", ["fixed", "variable", "variable_no_rollback"])
+@pytest.mark.parametrize("mode", ["fixed", "variable", "variable_embedded", "variable_no_rollback"])
 def test_steps_land_exactly_on_events_output_points_and_the_stop_time(slave_fmus, mode):
     """Stop points that no step size divides: an event at 0.123456789 s, 1/3 s (not a whole
     number of ticks: rounded to the nearest), output points every 0.1 s, the stop at 1.7 s."""
@@ -433,7 +538,7 @@ def test_run_before_initialize_is_refused(slave_fmus):
 
 
 # ---------------------------------------------------------------------------------------
-@pytest.mark.parametrize("mode", ["fixed", "variable", "variable_no_rollback"])
+@pytest.mark.parametrize("mode", ["fixed", "variable", "variable_embedded", "variable_no_rollback"])
 def test_reruns_are_bit_identical(slave_fmus, mode):
     lag = "lag_no_state" if mode == "variable_no_rollback" else "lag"
     out = []
