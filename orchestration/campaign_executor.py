@@ -174,10 +174,7 @@ def run_case(task: CaseTask) -> dict:
     row["finished_at"] = _now()
     keep = (camp.keep_failing and not row["passed"]) or (row["passed"] and case.sample)
     row["kept"] = bool(keep)
-    files = _read_files(tmp) if keep else None
-    base = sc_base.outputs.file
-    if files and f"{base}.npz" in files:
-        files.pop(f"{base}.csv", None)  # the same rows as the .npz (a 2200-s case: 6 MB of text)
+    files = _read_files(tmp) if keep else None  # the .npz only: case_scenario writes no CSV
     shutil.rmtree(tmp, ignore_errors=True)
     return {"row": row, "history": history, "files": files}
 

@@ -33,8 +33,9 @@ Step-size modes (``MasterOptions.mode``):
   step H is taken once; then the inputs of the FMUs that own the estimates are set to the
   outputs of the end of the step, and the estimates read: for a plant, the local error that
   holding its inputs u_0 over the step implies when they should have moved (linearly) to u_1,
-  (H/2) [f(x, u_1) - f(x, u_0)] mapped onto the output -- the leading term of the coupling
-  error of the zero-order hold, the quantity the Richardson difference measures in the
+  (H/2) df + (H^2/6) A df with df = f(x, u_1) - f(x, u_0), mapped onto the output -- the
+  coupling error of the zero-order hold to second order, the quantity the Richardson
+  difference measures in the
   project's loop (the plant, stepped first, sees in the second half only the change of its
   inputs).  Its weighted RMS decides as in ``"variable"`` (local error ~ H^2); a rejected step
   restores every FMU.  One doStep per FMU and one state save per accepted step, where the
@@ -897,15 +898,21 @@ class Master:
                     self._account(step)
                     return proposal, first_try
                 first_try = False
-                self.stats.rejected_steps += 1
                 if moved:
                     self._restore(saved)
-                if step <= ctl.h_min_ticks:
-                    raise RunStopped(f"the error tolerance cannot be met at t={self.time_s():.9g} s even at "
-                                     f"h_min_s={sc.h_min_s:g} s")
-                step = min(step, max(proposal, ctl.h_min_ticks))
+                step = self._retry_step(step, proposal)
         finally:
             self._free(saved)
+
+    def _retry_step(self, step: int, proposal: int) -> int:
+        """A rejected attempt (variable modes, the states already restored): counted; the step
+        to retry with, or the run stops when it was already h_min."""
+        ctl = self.controller
+        self.stats.rejected_steps += 1
+        if step <= ctl.h_min_ticks:
+            raise RunStopped(f"the error tolerance cannot be met at t={self.time_s():.9g} s even at "
+                             f"h_min_s={ctl.p.h_min_s:g} s")
+        return min(step, max(proposal, ctl.h_min_ticks))
 
     def _discarded(self, step: int, restore: list | None) -> int:
         """An attempt an FMU discarded (variable modes): counted; at h_min the run stops with the
@@ -930,7 +937,6 @@ class Master:
         the inputs they should have followed).  Their weighted RMS over the monitored values
         decides; a rejected step restores every FMU and retries smaller."""
         ctl = self.controller
-        sc = self.options.step_control
         first_try = True
         t = self.t_ticks
         saved = self._save()
@@ -950,12 +956,8 @@ class Master:
                     self._account(step)
                     return proposal, first_try
                 first_try = False
-                self.stats.rejected_steps += 1
                 self._restore(saved)
-                if step <= ctl.h_min_ticks:
-                    raise RunStopped(f"the error tolerance cannot be met at t={self.time_s():.9g} s even at "
-                                     f"h_min_s={sc.h_min_s:g} s")
-                step = min(step, max(proposal, ctl.h_min_ticks))
+                step = self._retry_step(step, proposal)
         finally:
             self._free(saved)
 

@@ -33,7 +33,8 @@ error of the hold is, for the linearization x' = A x + B u over the step,
 
 with df = f(x, u_1) - f(x, u_0) = B (u_1 - u_0).  The second term carries the input's effect
 through the states it drives first: an elevator change moves Q directly but alpha mostly
-through Q (at h = 0.05 s the first term alone gives a tenth of alpha's error, measured).  A df
+through Q (at h = 0.05 s from the trim, +0.2 deg of elevator and -0.02 of phi, the first term alone
+gave 7.8e-7 rad of alpha's 9.6e-6 rad, measured).  A df
 is a difference of f along d1 = (h / 2) df itself, so
 
     dx = d1 + (h / 3) [f(x + d1, u_0) - f(x, u_0)],
@@ -137,10 +138,9 @@ COUPLING_ERROR_OUTPUTS = (("velocity_m_s", "m/s"), ("alpha_rad", "rad"), ("pitch
                           ("altitude_m", "m"), ("pitch_angle_rad", "rad"), ("mach", "-"),
                           ("flight_path_angle_rad", "rad"))
 COUPLING_ERROR_PREFIX = "coupling_error_"
-_COUPLING_STATES = tuple((COUPLING_ERROR_PREFIX + n, int(getattr(StateIndex, i)))
-                         for n, i in (("velocity_m_s", "VELOCITY"), ("alpha_rad", "ALPHA"),
-                                      ("pitch_rate_rad_s", "PITCH_RATE"), ("altitude_m", "ALTITUDE"),
-                                      ("pitch_angle_rad", "PITCH_ANGLE")))
+#: (output, position in the state) of the estimates that are states
+_COUPLING_STATES = tuple((COUPLING_ERROR_PREFIX + n, STATE_NAMES.index(n))
+                         for n, _ in COUPLING_ERROR_OUTPUTS if n in STATE_NAMES)
 _VELOCITY = int(StateIndex.VELOCITY)
 
 

@@ -171,15 +171,18 @@ def test_the_exchange_order_steps_the_lag_before_the_feedthrough_gain(slave_fmus
 
 
 # ---------------------------------------------------------------------------------------
-def test_a_rejected_step_restores_every_fmu_exactly(slave_fmus):
+@pytest.mark.parametrize("mode", ["variable", "variable_embedded"])
+def test_a_rejected_step_restores_every_fmu_exactly(slave_fmus, mode):
     """A run with rejections equals, bit for bit, a replay of its accepted steps without them.
 
     An accepted step H of the variable mode keeps the result of its two halves; the replay
-    takes exactly those halves (H // 2 and H - H // 2 ticks) as plain steps.  Every output of
-    both FMUs, the lag's step counter included, must agree at every accepted step: any state
-    left over from a rejected attempt or from the discarded full step would show."""
+    takes exactly those halves (H // 2 and H - H // 2 ticks) as plain steps; an accepted step
+    of the embedded mode is the one step H.  Every output of both FMUs, the lag's step counter
+    included, must agree at every accepted step: any state left over from a rejected attempt
+    or from the discarded full step would show."""
+    pieces = (lambda h: (h // 2, h - h // 2)) if mode == "variable" else (lambda h: (h,))
     cols = ("lag.x", "lag.t_end_s", "lag.steps", "gain.y")
-    m = make_master(slave_fmus, h_initial_s=0.1, h_max_s=0.1, rtol=1e-6, atol=1e-6)
+    m = make_master(slave_fmus, mode=mode, h_initial_s=0.1, h_max_s=0.1, rtol=1e-6, atol=1e-6)
     try:
         read = m.reader(list(cols))
         seen = []
@@ -191,8 +194,8 @@ def test_a_rejected_step_restores_every_fmu_exactly(slave_fmus):
     try:
         read = r.reader(list(cols))
         for h, values in seen:
-            r.advance(to_seconds(h // 2))
-            r.advance(to_seconds(h - h // 2))
+            for piece in pieces(h):
+                r.advance(to_seconds(piece))
             assert read() == values
         assert r.t_ticks == to_ticks(1.0)
     finally:
@@ -326,27 +329,6 @@ def test_the_embedded_mode_takes_one_pass_per_accepted_step(slave_fmus):
         assert v.stats.do_steps["gain"] == 2 * (v.stats.accepted_steps + v.stats.rejected_steps)
     finally:
         v.terminate()
-
-
-def test_a_rejected_embedded_step_restores_every_fmu_exactly(slave_fmus):
-    """A run with rejections equals, bit for bit, a fixed-step replay of its accepted steps."""
-    cols = ("lag.x", "lag.t_end_s", "lag.steps", "gain.y")
-    m = make_master(slave_fmus, mode="variable_embedded", h_initial_s=0.1, h_max_s=0.1, rtol=1e-6, atol=1e-6)
-    try:
-        read = m.reader(list(cols))
-        seen = []
-        m.run(1.0, on_step=lambda t, h, ok: seen.append((to_ticks(h), read())))
-        assert m.stats.rejected_steps > 0
-    finally:
-        m.terminate()
-    r = make_master(slave_fmus, mode="fixed")
-    try:
-        read = r.reader(list(cols))
-        for h, values in seen:
-            r.advance(to_seconds(h))
-            assert read() == values
-    finally:
-        r.terminate()
 
 
 @pytest.mark.parametrize("kw, match", [
