@@ -67,12 +67,13 @@ _INIT = (PARAMETERS, INPUTS)
 
 
 #: the truth model's trim at Table 3.1 (hsv_components.operating_points.trim.trim of a default TruthModel at
-#: TABLE_3_1_MACH, TABLE_3_1_ALTITUDE_M, TABLE_3_1_GAMMA_RAD), bit for bit (a test checks them):
-#: the inputs' start values.  Spelled here so that importing this module solves no trim.
-TRIM_STATE_AT_DEFAULT = (2692.1484912448173, 0.035212087221421176, 0.0, TABLE_3_1_ALTITUDE_M,
-                         0.035212087221421176, 0.05207439282123504, 0.0, 0.0016388822598030841, 0.0,
-                         -0.0007727907767050867, 0.0)
-TRIM_INPUTS_AT_DEFAULT = (0.18596932466799002, 0.74825713371806)
+#: TABLE_3_1_MACH, TABLE_3_1_ALTITUDE_M, TABLE_3_1_GAMMA_RAD): the inputs' start values.  Spelled
+#: here so that importing this module solves no trim.  Solved on an AMD EPYC; the solver's LAPACK
+#: kernel is chosen by CPU, so another machine solves it a few ULP away (a test checks 16 ULP).
+TRIM_STATE_AT_DEFAULT = (2692.1484912448173, 0.03521208722142119, 0.0, TABLE_3_1_ALTITUDE_M,
+                         0.03521208722142119, 0.05207439282123504, 0.0, 0.0016388822598030837, 0.0,
+                         -0.0007727907767050869, 0.0)
+TRIM_INPUTS_AT_DEFAULT = (0.18596932466798996, 0.7482571337180587)
 _X0, _U0 = np.array(TRIM_STATE_AT_DEFAULT), np.array(TRIM_INPUTS_AT_DEFAULT)
 
 

@@ -47,9 +47,10 @@ from hsv_fmu_support.table import INPUTS, PARAMETERS, real
 
 
 #: the truth model's trim inputs (elevator_rad, fuel_air_ratio) at the default initial condition
-#: (M 8.89, 104,007 ft, level; hsv_components.operating_points.trim.trim), bit for bit (a test checks them): the
-#: inputs' start values, so that the plant alone holds its trim
-TRIM_INPUTS_AT_DEFAULT = (0.18596932466799002, 0.74825713371806)
+#: (M 8.89, 104,007 ft, level; hsv_components.operating_points.trim.trim): the inputs' start
+#: values, so that the plant alone holds its trim.  Solved on an AMD EPYC; the solver's LAPACK
+#: kernel is chosen by CPU, so another machine solves it a few ULP away (a test checks 16 ULP).
+TRIM_INPUTS_AT_DEFAULT = (0.18596932466798996, 0.7482571337180587)
 
 
 class HsvTruthModelPlant(PlantSlave):

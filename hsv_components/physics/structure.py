@@ -38,6 +38,19 @@ from .params import VehicleParameters
 CANTILEVER_BETA = (1.875104068711961, 4.694091132974175, 7.854757438237613)
 
 
+def _exact_dot(weights: np.ndarray, values: np.ndarray) -> float:
+    """sum(weights * values), correctly rounded (``math.fsum``), the same bits on every machine.
+
+    ``np.dot`` goes to OpenBLAS's ``ddot``, whose kernel is chosen by CPU at run time
+    (``DYNAMIC_ARCH``): the Zen, Haswell and SkylakeX kernels add the products in different
+    orders, so a modal mass or a mean mode shape differed in its last bit from one machine to
+    the next (measured with ``OPENBLAS_CORETYPE``), and with it every trim and FMU start value
+    downstream.  Each product is one IEEE multiplication and ``fsum`` rounds once, so the
+    result depends on the inputs only.
+    """
+    return math.fsum((np.asarray(weights, dtype=float) * np.asarray(values, dtype=float)).tolist())
+
+
 def _sigma(b: float) -> float:
     return (math.cosh(b) + math.cos(b)) / (math.sinh(b) + math.sin(b))
 
@@ -166,7 +179,7 @@ class ModalModel:
         nodes, weights = np.polynomial.legendre.leggauss(n)
         for a, b in pieces:
             xs = 0.5 * (b - a) * nodes + 0.5 * (a + b)
-            total += 0.5 * (b - a) * float(np.dot(weights, self.shape(mode, xs)))
+            total += 0.5 * (b - a) * _exact_dot(weights, self.shape(mode, xs))
         return total / (x1_m - x0_m)
 
     def cumulative_table(self, mode: int, n: int = 401) -> tuple[np.ndarray, np.ndarray]:
@@ -215,6 +228,6 @@ def modal_model(p: VehicleParameters) -> ModalModel:
         total = 0.0
         for a, b in ((0.0, p.cg_x_m), (p.cg_x_m, p.length_m)):
             xs = 0.5 * (b - a) * nodes + 0.5 * (a + b)
-            total += 0.5 * (b - a) * float(np.dot(weights, proto.shape(i, xs) ** 2))
+            total += 0.5 * (b - a) * _exact_dot(weights, proto.shape(i, xs) ** 2)
         masses.append(mass_per_length * total)
     return ModalModel(p.length_m, p.cg_x_m, tuple(p.mode_aft_to_fore_amplitude), tuple(masses))

@@ -8,6 +8,7 @@ fmpy, as an importer would; the slave classes are never called directly.
 """
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -104,6 +105,23 @@ class FmuHandle:
                 pass
             self.fmu.freeInstance()
             self._open = False
+
+
+#: how far a trim may lie from the one spelled in an FMU script, in units in the last place of
+#: each value: the trim solver's least-squares steps run on LAPACK, whose OpenBLAS kernel is
+#: chosen by CPU at run time, so the converged trim differs by a few ULP from one machine to the
+#: next (measured with OPENBLAS_CORETYPE: SkylakeX, Zen, Haswell and Sandybridge kernels spread
+#: alpha over 7 ULP and the elevator over 2); equal bit for bit on a machine with the kernel it
+#: was solved with (Zen, AMD EPYC)
+TRIM_ULPS = 16
+
+
+def assert_same_trim(solved, spelled, what: str) -> None:
+    """``solved`` equals ``spelled`` to :data:`TRIM_ULPS` units in the last place, value by value."""
+    for i, (a, b) in enumerate(zip(solved, spelled, strict=True)):
+        a, b = float(a), float(b)
+        assert abs(a - b) <= TRIM_ULPS * math.ulp(max(abs(a), abs(b))), (
+            f"{what}[{i}]: solved {a!r}, spelled {b!r} ({abs(a - b) / math.ulp(max(abs(a), abs(b))):.0f} ULP)")
 
 
 def load_build_module():

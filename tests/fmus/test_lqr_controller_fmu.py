@@ -9,6 +9,7 @@ from fmpy.validation import validate_fmu
 
 from hsv_components.control.lqr import LqrController, design_lqr
 from hsv_components.state import N_STATES, StateIndex
+from conftest import assert_same_trim
 
 LQR = "HsvLqrController"
 pytestmark = pytest.mark.integration
@@ -217,9 +218,9 @@ def test_docs_interface_table_covers_every_variable():
             assert unit.name in units, (v.name, units)
 
 
-def test_start_values_are_the_table_3_1_trim_bit_for_bit():
+def test_start_values_are_the_table_3_1_trim():
     """The trim spelled out in the FMU script (so that importing it solves none) is the truth
-    model's trim at Table 3.1, bit for bit."""
+    model's trim at Table 3.1, to the solver's round-off (:data:`conftest.TRIM_ULPS`)."""
     import hsv_lqr_controller_fmu as fmu
     from hsv_components.control.lqr import TABLE_3_1_ALTITUDE_M, TABLE_3_1_GAMMA_RAD, TABLE_3_1_MACH
     from hsv_components.operating_points.trim import trim
@@ -227,5 +228,5 @@ def test_start_values_are_the_table_3_1_trim_bit_for_bit():
 
     tr = trim(TruthModel(), mach=TABLE_3_1_MACH, altitude_m=TABLE_3_1_ALTITUDE_M,
               gamma_rad=TABLE_3_1_GAMMA_RAD)
-    assert tuple(float(v) for v in tr.state) == fmu.TRIM_STATE_AT_DEFAULT
-    assert tuple(float(v) for v in tr.input) == fmu.TRIM_INPUTS_AT_DEFAULT
+    assert_same_trim(tr.state, fmu.TRIM_STATE_AT_DEFAULT, "TRIM_STATE_AT_DEFAULT")
+    assert_same_trim(tr.input, fmu.TRIM_INPUTS_AT_DEFAULT, "TRIM_INPUTS_AT_DEFAULT")

@@ -12,7 +12,7 @@ import pytest
 
 from hsv_components.state import STATE_NAMES
 
-from conftest import ACTUATOR, CDM_PLANT, PLANT
+from conftest import ACTUATOR, CDM_PLANT, PLANT, assert_same_trim
 
 pytestmark = pytest.mark.integration
 
@@ -72,7 +72,7 @@ def test_fmus_run_from_their_own_resources_in_a_clean_process(fmu_paths, open_fm
 @pytest.mark.parametrize("name", [PLANT, CDM_PLANT])
 def test_input_start_values_are_the_default_trim_and_the_plant_alone_holds_it(fmu_paths, open_fmu, name):
     """Issue 11: the inputs' start values are the plant's trim inputs at its default initial
-    condition (bit for bit), so ``fmpy.simulate_fmu`` of the plant alone, with nothing
+    condition (to the trim solver's round-off, :data:`conftest.TRIM_ULPS`), so ``fmpy.simulate_fmu`` of the plant alone, with nothing
     connected, holds the trim over its DefaultExperiment (0..10 s) instead of leaving the
     envelope.  The short period is unstable (+3.3 1/s: e^33 over the 10 s), so what alpha does
     is round-off amplified about 1e14 times: 3.8e-3 rad with the default Dormand-Prince 5(4)
@@ -82,8 +82,8 @@ def test_input_start_values_are_the_default_trim_and_the_plant_alone_holds_it(fm
     md = read_model_description(str(fmu_paths[name]))
     start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "input"}
     h = open_fmu(name).initialize()
-    assert start["elevator_rad"] == h.get("trim_elevator_rad")
-    assert start["fuel_air_ratio"] == h.get("trim_fuel_air_ratio")
+    assert_same_trim((h.get("trim_elevator_rad"), h.get("trim_fuel_air_ratio")),
+                     (start["elevator_rad"], start["fuel_air_ratio"]), "input start values")
     h.close()
     res = simulate_fmu(str(fmu_paths[name]), output=["alpha_rad", "mach", "in_envelope"])
     assert res["time"][-1] == pytest.approx(float(md.defaultExperiment.stopTime))

@@ -8,7 +8,16 @@ the kernel *before* it was split into named stages (commit fd4104f, one 222-line
 bit.  The file also holds (``"intermediates"``) the local variables of that one function at the
 48 nominal, rigid and inviscid states, by their names there (``t_inf``, ``beta``, ``x_lip``,
 ...), recorded once by running its source with ``return locals()`` added; each stage's test
-compares its named results with them.  Record the results again (a deliberate change of the
+compares its named results with them.
+
+Re-recorded once (2026-12-25) with that same pre-split kernel after the modal quadratures became
+exactly rounded sums (``structure._exact_dot``; OpenBLAS's CPU-chosen ``ddot`` had made N_2, N_3
+and the eta accelerations differ in the last bit between machines): unchanged, the fd4104f
+kernel reproduced every recorded value bit for bit under ``OPENBLAS_CORETYPE=SkylakeX`` and 138 of
+them differently under ``Zen``; with the exact sums it gives the same bits under SkylakeX, Zen and
+Haswell, and those are the values here (56 results and the intermediate ``n2`` changed).
+
+Record the results again (a deliberate change of the
 physics) with::
 
     PYTHONPATH=. python tests/hsv_components/kernel_golden.py

@@ -21,15 +21,18 @@ S = StateIndex
 X = np.array([2650.0, 2.5 * DEG, 0.01, 104_007 * FT, 2.2 * DEG, 0.05, 0.3, -0.004, 0.05, 0.001, -0.02])
 U = np.array([9.0 * DEG, 0.7])
 #: TruthModel(nominal_parameters()).derivatives(0, X, U) and its (T, L, D, M_y, N_1..3), recorded
-#: with the code before the multipliers existed (commit 0a2a19b), compiled and plain Python alike;
+#: with the pre-split kernel of commit fd4104f (which gives the values first recorded, with the
+#: multipliers' introduction in 6b17ebc, bit for bit), compiled and plain Python alike, once its
+#: modal quadratures were exactly rounded sums (``structure._exact_dot``: OpenBLAS's CPU-chosen
+#: ``ddot`` had made N_2 and the eta_2 acceleration differ in the last bit between machines);
 #: a deliberate change of the physics has to record them again
 GOLDEN_DERIVATIVE = [
     "0x1.d9a09f0006e67p+1", "0x1.47519699bfc3ap-7", "0x1.c664bf9d10664p-2", "-0x1.bc027ddb0a01bp+3",
     "0x1.47ae147ae147bp-7", "0x1.3333333333333p-2", "0x1.ef0ef2ce31300p-3", "0x1.999999999999ap-5",
-    "0x1.f8a04a03c7760p-2", "-0x1.47ae147ae147bp-6", "-0x1.e0f0dd9a9c6eap+3"]
+    "0x1.f8a04a03c77a0p-2", "-0x1.47ae147ae147bp-6", "-0x1.e0f0dd9a9c6eap+3"]
 GOLDEN_LOADS = [
     "0x1.45af2b9e7ca95p+15", "0x1.d544c177cab77p+15", "0x1.ee03eeb54fbd9p+13", "0x1.4e55fa5084916p+17",
-    "0x1.6e77a7c4add56p+4", "-0x1.60ec25db79f8ap+3", "-0x1.9b602ceefda5dp+1"]
+    "0x1.6e77a7c4add56p+4", "-0x1.60ec25db79f88p+3", "-0x1.9b602ceefda5dp+1"]
 TABLE_4_2 = dict(mach=8.89, altitude_m=104_007 * FT)
 
 
