@@ -20,7 +20,10 @@
    ``derivative_evaluations`` output, the accepted path; the variable mode integrates the second
    half of every step once more in its full step).
 3. The targets: the shipped run at >= 300x real time (loop); its loop >= 2.5x faster than the
-   fastest fixed step that meets the targets; the speed-up against the baseline.
+   fastest fixed step that meets the targets; the speed-up against the baseline.  The machine
+   is shared: the compared runs (shipped, richardson, baseline, the fastest fixed step) are
+   timed ``--rounds`` times (default 3), interleaved, and the targets use each one's median
+   loop time.
 4. The physical limit: the monolithic reference (one ODE) at looser tolerances, the cheapest
    that is as accurate as the shipped co-simulation (all three deviations at most its ones):
    its right-hand-side evaluations per simulated second (each one truth-model derivative and
@@ -334,6 +337,9 @@ def main(argv=None) -> int:
     ap.add_argument("--fixed-steps", default=",".join(str(h) for h in DEFAULT_FIXED_STEPS),
                     help="fixed steps to try, coarse to fine [s], comma-separated")
     ap.add_argument("--no-rerun", action="store_true", help="skip the bit-identity rerun")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="timing rounds of the compared runs, interleaved; the ratios use each run's median "
+                         "loop time (default 3; 1: the first runs only)")
     ap.add_argument("--fmu-dir", default=str(Path(tempfile.gettempdir()) / "hsv_cosim_bench_fmus"))
     ap.add_argument("--work-dir", default=None, help="where the runs are written (default: a temp folder)")
     ap.add_argument("--json", default=None, help="write the record to this file")
@@ -369,7 +375,7 @@ def main(argv=None) -> int:
                            "rhs_evaluations": reference.rhs_evaluations}
     log(f"      {record['reference']['wall_s']:.1f} s, {reference.stop_reason}")
 
-    runs = {}
+    runs, scenarios = {}, {}
     log("[3/6] the scenario as shipped (variable_embedded), Richardson (mode 'variable', the default before it), "
         "the baseline (plant on RK4), variable_no_rollback")
     shipped_sc = scenario_variant(work, "shipped", stop)
@@ -379,6 +385,7 @@ def main(argv=None) -> int:
                       ("variable_no_rollback", scenario_variant(work, "variable_no_rollback", stop,
                                                                 mode="variable_no_rollback"))):
         runs[label] = one_run(sc, work / label, fmu_dir, reference)
+        scenarios[label] = sc
         log("      " + _summary(label, runs[label]))
     record["runs"] = runs
     shipped = runs["shipped"]
@@ -396,18 +403,32 @@ def main(argv=None) -> int:
         log("      " + _summary(f"fixed h={h:g} s", r) + ("  (meets the targets)" if r["meets_targets"] else ""))
         if r["meets_targets"]:
             fastest_fixed = r
+            scenarios["fastest_fixed"] = sc
             break
+
+    # the machine is shared: the compared runs again, interleaved, and each one's median loop time
+    walls = {label: [r["loop_wall_s"]] for label, r in runs.items() if label != "variable_no_rollback"}
+    if fastest_fixed is not None:
+        walls["fastest_fixed"] = [fastest_fixed["loop_wall_s"]]
+    for k in range(1, max(1, args.rounds)):
+        log(f"      timing round {k + 1}/{args.rounds}: " + ", ".join(walls))
+        for label in walls:
+            walls[label].append(one_run(scenarios[label], work / f"{label}_round{k + 1}", fmu_dir,
+                                        reference)["loop_wall_s"])
+    median = {label: float(np.median(w)) for label, w in walls.items()}
+    record["loop_wall_s_rounds"] = walls
+    record["loop_wall_s_median"] = median
 
     meets = {label: r["completed"] and all(r[k] <= v for k, v in TARGETS.items()) for label, r in runs.items()}
     record["targets"] = {
         "meets_accuracy": meets,
-        "real_time_factor_loop": shipped["real_time_factor_loop"],
-        "real_time_target_met": shipped["real_time_factor_loop"] >= REAL_TIME_TARGET,
-        "speedup_over_baseline": runs["baseline_rk4_plant"]["loop_wall_s"] / shipped["loop_wall_s"],
-        "speedup_over_richardson": runs["richardson"]["loop_wall_s"] / shipped["loop_wall_s"],
+        "rounds": max(1, args.rounds),
+        "real_time_factor_loop": shipped["simulated_s"] / median["shipped"],
+        "real_time_target_met": shipped["simulated_s"] / median["shipped"] >= REAL_TIME_TARGET,
+        "speedup_over_baseline": median["baseline_rk4_plant"] / median["shipped"],
+        "speedup_over_richardson": median["richardson"] / median["shipped"],
         "fastest_fixed_step_s": fastest_fixed["fixed_step_s"] if fastest_fixed else None,
-        "speedup_over_fastest_fixed": (fastest_fixed["loop_wall_s"] / shipped["loop_wall_s"]
-                                       if fastest_fixed else None),
+        "speedup_over_fastest_fixed": (median["fastest_fixed"] / median["shipped"] if fastest_fixed else None),
     }
     record["targets"]["fixed_ratio_target_met"] = (record["targets"]["speedup_over_fastest_fixed"] or 0.0) >= FIXED_RATIO_TARGET
 
@@ -453,6 +474,8 @@ def main(argv=None) -> int:
     for r in record["fixed"]:
         print("  " + _summary(f"fixed h={r['fixed_step_s']:g} s", r))
     tg = record["targets"]
+    print(f"  median loop times over {tg['rounds']} interleaved rounds: "
+          + ", ".join(f"{label} {w:.2f} s" for label, w in record["loop_wall_s_median"].items()))
     print(f"  shipped: {tg['real_time_factor_loop']:.0f}x real time (target {REAL_TIME_TARGET:g}x: "
           f"{'met' if tg['real_time_target_met'] else 'NOT met'}); {tg['speedup_over_baseline']:.2f}x faster than "
           f"the baseline (plant on RK4), {tg['speedup_over_richardson']:.2f}x faster than Richardson (mode 'variable')")

@@ -85,6 +85,9 @@ class HsvTruthModelPlant(PlantSlave):
     def derivative(self, x, u):
         return self._model.derivatives(0.0, x, u)
 
+    def hold_error(self, x, u_held, u_now, h_s):
+        return self._model.hold_error(x, u_held, u_now, h_s)
+
     def evaluate(self, x, u):
         ld = self._model.loads(x, u)
         return (ld.mach, ld.dynamic_pressure_Pa, ld.thrust_N_m, ld.lift_N_m, ld.drag_N_m,

@@ -81,8 +81,28 @@ def model_derivatives(k, aux, x, u, out) -> None:  # pragma: no cover - always r
     raise NotImplementedError("rk4_advance must be bound to a model with bind_rk4()")
 
 
+def bind_to_model(func, derivatives):
+    """One of this module's model functions (:func:`rk4_advance`, :func:`hold_error`, a pair's
+    stepping function) calling ``derivatives(k, aux, x, u, out)`` (plain Python).
+
+    Parameters
+    ----------
+    func : callable
+        The function, which calls the global ``model_derivatives``.
+    derivatives : callable
+        ``derivatives(k, aux, x, u, out)``, writing dx/dt into ``out``.
+
+    Returns
+    -------
+    callable
+        ``func`` with ``model_derivatives`` bound to ``derivatives``.
+    """
+    from .jit import rebind
+    return rebind(func, model_derivatives=derivatives)
+
+
 def bind_rk4(derivatives):
-    """:func:`rk4_advance` calling ``derivatives(k, aux, x, u, out)`` (plain Python).
+    """:func:`rk4_advance` bound to ``derivatives`` (:func:`bind_to_model`).
 
     Parameters
     ----------
@@ -94,8 +114,7 @@ def bind_rk4(derivatives):
     callable
         ``rk4_advance(k, aux, x, u, h, n, out)`` bound to ``derivatives``.
     """
-    from .jit import rebind
-    return rebind(rk4_advance, model_derivatives=derivatives)
+    return bind_to_model(rk4_advance, derivatives)
 
 
 def rk4_advance(k, aux, x, u, h: float, n: int, out) -> None:
@@ -611,11 +630,55 @@ def tsit54_advance(k, aux, x, u, h: float, rtol: float, atol, h_try: float, h_ma
     return dt
 
 
+def hold_error(k, aux, x, u0, u1, h: float, out) -> None:
+    """The local error of holding ``u0`` over a step of ``h`` that ends at ``x``, when the input
+    should have moved linearly to ``u1``; into ``out``.
+
+    For the linearization x' = A x + B u over the step, the error of the hold is
+    int_0^h e^(A (h - s)) B (u1 - u0) s / h ds = (h / 2) df + (h^2 / 6) A df + O(h^3 df),
+    df = f(x, u1) - f(x, u0), with A df a difference of f along d1 = (h / 2) df itself:
+
+        out = d1 + (h / 3) [f(x + d1, u0) - f(x, u0)]
+
+    (three derivative evaluations; the plant FMUs' ``coupling_error_<output>``, derived in
+    ``fmus/hsv_fmu_support/plant.py``).  The model is the global ``model_derivatives``, bound
+    per model like :func:`rk4_advance`.
+
+    Parameters
+    ----------
+    k, aux : object
+        The model's constants, passed through to the derivative function.
+    x : numpy.ndarray or list of float
+        The state at the end of the step (not modified).
+    u0, u1 : numpy.ndarray or list of float
+        The input held over the step and the input at its end.
+    h : float
+        The step [s].
+    out : numpy.ndarray or list of float
+        Output: the error, per state.
+    """
+    f = model_derivatives
+    m = len(x)
+    f0 = x.copy()
+    f1 = x.copy()
+    y = x.copy()
+    f(k, aux, x, u0, f0)
+    f(k, aux, x, u1, f1)
+    half = 0.5 * h
+    for i in range(m):
+        out[i] = half * (f1[i] - f0[i])
+        y[i] = x[i] + out[i]
+    f(k, aux, y, u0, f1)
+    third = h / 3.0
+    for i in range(m):
+        out[i] = out[i] + third * (f1[i] - f0[i])
+
+
 #: the functions of :data:`PAIRS` by key (what :func:`bind_pair` and the kernels bind)
 PAIR_FUNCTIONS = {"dopri54": dopri54_advance, "tsit54": tsit54_advance}
 #: every error-controlled stepping function and the controller functions they call: what a
 #: model kernel compiles (:func:`hsv_components.jit.compile_kernel`)
-KERNEL_FUNCTIONS = (step_factor_accepted, step_factor_rejected, dopri54_advance, tsit54_advance)
+KERNEL_FUNCTIONS = (step_factor_accepted, step_factor_rejected, dopri54_advance, tsit54_advance, hold_error)
 
 
 def bind_pair(derivatives, pair: str = DEFAULT_PAIR):
@@ -640,8 +703,7 @@ def bind_pair(derivatives, pair: str = DEFAULT_PAIR):
     ValueError
         For an unknown pair.
     """
-    from .jit import rebind
-    return rebind(PAIR_FUNCTIONS[embedded_pair(pair).key], model_derivatives=derivatives)
+    return bind_to_model(PAIR_FUNCTIONS[embedded_pair(pair).key], derivatives)
 
 
 def bind_dopri54(derivatives):

@@ -232,7 +232,7 @@ def instantiate(sc: Scenario, paths: dict[str, Path]) -> Master:
                                 step_control=StepControlParams(
                                     h_min_s=m.h_min_s, h_max_s=m.h_max_s, h_initial_s=m.h_initial_s,
                                     rtol=m.rtol, atol=m.atol, safety=m.safety, grow_max=m.grow_max,
-                                    shrink_min=m.shrink_min),
+                                    shrink_min=m.shrink_min, stop_stretch=m.stop_stretch),
                                 monitored=tuple(m.monitored), tolerances=m.si_tolerances(),
                                 error_estimates=dict(m.error_estimates))
         conns = [Connection.parse(c.source, c.target) for c in sc.connections]

@@ -86,7 +86,7 @@ from fmpy.fmi1 import FMICallException
 
 from .fmi_binding import FmuInstance, ValueBatch, perf_counter as _perf
 from .master_errors import MasterError, RunStopped
-from .step_control import StepControlParams, StepController, default_monitored, to_seconds, to_ticks, weighted_rms
+from .step_control import StepControlParams, StepController, default_monitored, step_end, to_seconds, to_ticks, weighted_rms
 
 __all__ = ["Connection", "FmuInstance", "Master", "MasterError", "MasterOptions", "RunStatistics", "RunStopped"]
 
@@ -743,6 +743,7 @@ class Master:
         mode = opts.mode
         h_initial = self.controller.clamp(to_ticks(sc.h_initial_s))
         h = to_ticks(opts.fixed_step_s) if mode == "fixed" else h_initial
+        stretch, h_max_ticks = sc.stop_stretch, self.controller.h_max_ticks
         cb_time = 0.0
         fmu0 = self._fmu_times()
         k = bisect_right(stops, self.t_ticks)  # the next stop point is stops[k]
@@ -757,7 +758,8 @@ class Master:
                     h = h_initial
                 while stops[k] <= t_before:
                     k += 1
-                end = min(t_before + h, stops[k])
+                end = (min(t_before + h, stops[k]) if mode == "fixed"
+                       else step_end(t_before, h, stops[k], stretch, h_max_ticks))
                 step = end - t_before
                 if mode == "fixed":
                     self._fixed_step(step)

@@ -255,6 +255,7 @@ class MasterSettings(_Strict):
     safety: float = Field(default=0.9, gt=0.0, le=1.0)
     grow_max: float = Field(default=2.0, ge=1.0, le=10.0)
     shrink_min: float = Field(default=0.2, gt=0.0, lt=1.0)
+    stop_stretch: float = Field(default=1.1, ge=1.0, le=2.0)
     monitored: list[str] = Field(default_factory=list)
     #: per-variable tolerances of monitored variables, e.g.
     #: ``[master.tolerances] "plant.alpha_rad" = { rtol = 1e-5, atol_deg = 1e-4 }``

@@ -71,6 +71,9 @@ class StepControlParams:
     grow_max: float = 2.0
     shrink_min: float = 0.2
     order: int = 1
+    #: a step that would end short of the next stop point (an output row, an event, the stop
+    #: time) by less than ``(stop_stretch - 1) h`` is stretched to land on it (see :func:`step_end`)
+    stop_stretch: float = 1.1
 
     def __post_init__(self) -> None:
         problems = []
@@ -85,6 +88,8 @@ class StepControlParams:
             problems.append(f"grow_max={self.grow_max!r}: allowed >= 1")
         if not (0.0 < self.shrink_min < 1.0):
             problems.append(f"shrink_min={self.shrink_min!r}: allowed (0, 1)")
+        if not (1.0 <= self.stop_stretch <= 2.0):
+            problems.append(f"stop_stretch={self.stop_stretch!r}: allowed [1, 2] (1: never stretch)")
         if self.order < 1:
             problems.append(f"order={self.order!r}: allowed >= 1")
         if to_ticks(self.h_min_s) < 1:
@@ -195,9 +200,50 @@ def weighted_rms(errors, values, rtol, atol) -> float:
     return math.sqrt(acc / n) if n else 0.0
 
 
-def next_stop(t_ticks: int, h_ticks: int, stops: list[int]) -> int:
-    """The end of a step of ``h_ticks`` from ``t_ticks`` clipped to the next stop point (events,
-    output points, stop time) after ``t_ticks``; ``stops`` sorted ascending.
+def step_end(t_ticks: int, h_ticks: int, stop_ticks: int, stretch: float = 1.0,
+             h_max_ticks: int | None = None) -> int:
+    """The end of a step of ``h_ticks`` from ``t_ticks`` before the stop point ``stop_ticks``.
+
+    The step is clipped to land on the stop point, and stretched to it when the stop lies
+    within ``stretch * h_ticks`` (and within ``h_max_ticks``): the rule of the MATLAB ODE suite
+    (``if 1.1*abs(h) >= abs(tfinal - t), h = tfinal - t``; Shampine and Reichelt, "The MATLAB ODE
+    Suite", SIAM J. Sci. Comput. 18(1), 1997).  Without it a proposal just below the output
+    interval (0.0988 s against rows every 0.1 s) costs two steps per row, the second a sliver
+    (0.0012 s): measured on ``thesis_mach_tracking``, 16,700 of its 31,700 steps were shorter
+    than the row interval.  A 10 % stretch raises a first-order step's error by at most 21 %,
+    which the controller's safety factor (0.9, 0.81 in the error) absorbs.
+
+    Parameters
+    ----------
+    t_ticks : int
+        Start of the step [ticks].
+    h_ticks : int
+        The proposed step [ticks].
+    stop_ticks : int
+        The next stop point after ``t_ticks`` [ticks].
+    stretch : float, optional
+        The stretch allowed, >= 1 (1: clip only; the fixed-step master's).
+    h_max_ticks : int, optional
+        A stretched step never exceeds it.
+
+    Returns
+    -------
+    int
+        End of the step [ticks].
+    """
+    end = t_ticks + h_ticks
+    if end >= stop_ticks:
+        return stop_ticks
+    if stretch > 1.0 and stop_ticks - t_ticks <= stretch * h_ticks \
+            and (h_max_ticks is None or stop_ticks - t_ticks <= h_max_ticks):
+        return stop_ticks
+    return end
+
+
+def next_stop(t_ticks: int, h_ticks: int, stops: list[int], stretch: float = 1.0,
+              h_max_ticks: int | None = None) -> int:
+    """:func:`step_end` before the next stop point (events, output points, stop time) after
+    ``t_ticks``; ``stops`` sorted ascending (no stop after ``t_ticks``: the unclipped end).
 
     Parameters
     ----------
@@ -207,15 +253,18 @@ def next_stop(t_ticks: int, h_ticks: int, stops: list[int]) -> int:
         Step [ticks].
     stops : list of int
         Stop points [ticks], ascending.
+    stretch, h_max_ticks
+        As for :func:`step_end`.
 
     Returns
     -------
     int
         End of the step [ticks].
     """
-    end = t_ticks + h_ticks
     k = bisect_right(stops, t_ticks)  # the first stop after t_ticks
-    return min(end, stops[k]) if k < len(stops) else end
+    if k == len(stops):
+        return t_ticks + h_ticks
+    return step_end(t_ticks, h_ticks, stops[k], stretch, h_max_ticks)
 
 
 

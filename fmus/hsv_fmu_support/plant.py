@@ -53,7 +53,7 @@ import sys
 import numpy as np
 
 from hsv_components.errors import OutOfDomainError
-from hsv_components.integrators import substeps
+from hsv_components.integrators import bind_to_model, hold_error, substeps
 from hsv_components.physics.params import (DISPERSION_MULTIPLIERS, VehicleParameters,
                                            default_parameters)
 from hsv_components.state import STATE_NAMES, StateIndex
@@ -62,6 +62,15 @@ from hsv_components.thesis import NOMINAL_ALTITUDE_M, NOMINAL_MACH
 from .slave import HsvSlave
 from .stop_codes import stop_code
 from .table import INPUTS, PARAMETERS, VarSpec, boolean, integer, real, string
+
+
+def _slave_derivative(slave, _aux, x, u, out) -> None:
+    out[:] = slave.derivative(x, u)
+
+
+#: hsv_components.integrators.hold_error on a slave's :meth:`PlantSlave.derivative`
+_HOLD_ERROR_ON_SLAVE = bind_to_model(hold_error, _slave_derivative)
+
 
 #: default initial condition: thesis Tables 3.1/4.2 (M 8.89, 104,007 ft, level flight)
 DEFAULT_INIT_MACH = NOMINAL_MACH
@@ -349,6 +358,16 @@ class PlantSlave(HsvSlave):
         """d x / d t at a state and input (raises OutOfDomainError outside the model's domain)."""
         raise NotImplementedError
 
+    def hold_error(self, x: np.ndarray, u_held: tuple[float, float], u_now: tuple[float, float],
+                   h_s: float) -> np.ndarray:
+        """The local error of holding ``u_held`` over the last step (``h_s``, ending at ``x``)
+        when the input should have moved to ``u_now`` (the module docstring): by default
+        hsv_components.integrators.hold_error on :meth:`derivative`; a plant whose model has it
+        compiled answers in one call (raises OutOfDomainError)."""
+        out = np.empty(len(x))
+        _HOLD_ERROR_ON_SLAVE(self, None, x, u_held, u_now, h_s, out)
+        return out
+
     def evaluate(self, x: np.ndarray, u: tuple[float, float]) -> tuple[float, ...]:
         """(mach, dynamic_pressure_Pa, thrust_N_m, lift_N_m, drag_N_m, pitch_moment_N_m_m,
         choking_ratio if the class's REAL_BLOCK has it) at a state; raises OutOfDomainError
@@ -502,10 +521,7 @@ class PlantSlave(HsvSlave):
             return
         x = self._x
         try:
-            f0 = self.derivative(x, self._u_held)
-            d1 = (0.5 * h) * (self.derivative(x, u_now) - f0)
-            # the second term, (h^2 / 6) A d f, with A d f by a difference along d1 itself
-            dx = d1 + (h / 3.0) * (self.derivative(x + d1, self._u_held) - f0)
+            dx = self.hold_error(x, self._u_held, u_now, h)
         except OutOfDomainError:
             self._zero_coupling_errors()  # the next doStep refuses these inputs, with the reason
             return

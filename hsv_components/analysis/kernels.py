@@ -28,8 +28,8 @@ def warm_kernels(tags: Iterable[str] = KERNEL_TAGS) -> dict[str, str]:
     """Compile (or load from the cache) every kernel of the truth model, the CDM and/or the IMC
     controller (``tags``, of :data:`KERNEL_TAGS`; ``limit_aware``: the thesis's law and the
     limit-aware step, one kernel) with the argument types the models use: trims at the
-    default condition (thesis Table 4.2), then one call of each derivative and integrator and
-    of each of the controller's entry points (the FMU's step, the reference's right-hand side,
+    default condition (thesis Table 4.2), then one call of each derivative and integrator (and
+    of the truth model's coupling-error estimate) and of each of the controller's entry points (the FMU's step, the reference's right-hand side,
     the thesis law's evaluation).  ``fmus/build.py`` calls it to ship the cache inside the FMUs.
 
     Parameters
@@ -62,6 +62,7 @@ def warm_kernels(tags: Iterable[str] = KERNEL_TAGS) -> dict[str, str]:
         model.derivatives(0.0, tr.state, tr.input)
         model.advance(tr.state, tr.input, 0.01)
         model.advance_adaptive(tr.state, tr.input, 0.01)
+        model.hold_error(tr.state, tr.input, tr.input, 0.01)  # the coupling-error estimate
     if "cdm" in tags:
         design = fitted_cdm_model()
         speed_of_sound_m_s = design.atmosphere_state(altitude_m)[3]

@@ -26,7 +26,8 @@ from conftest import ACTUATOR, CDM_PLANT, PLANT
 pytestmark = [pytest.mark.integration,
               pytest.mark.skipif(not jit.JIT_ENABLED, reason="numba not available or HSV_COSIM_JIT=0")]
 
-#: load a plant FMU (or its unzipped folder): instantiate with logging, initialize, 10 doSteps
+#: load a plant FMU (or its unzipped folder): instantiate with logging, initialize, 10 doSteps,
+#: then new inputs and the coupling-error estimate
 LOAD = textwrap.dedent("""
     import json, sys
     from fmpy import extract, read_model_description
@@ -46,6 +47,11 @@ LOAD = textwrap.dedent("""
     for k in range(10):
         fmu.doStep(currentCommunicationPoint=k * 0.01, communicationStepSize=0.01)
     alpha = fmu.getReal([vr["alpha_rad"]])[0]
+    # what variable_embedded reads after a step: new inputs, then the coupling-error estimate
+    u = fmu.getReal([vr["elevator_rad"], vr["fuel_air_ratio"]])
+    fmu.setReal([vr["elevator_rad"], vr["fuel_air_ratio"]], [u[0] + 1e-3, u[1] - 1e-3])
+    estimate = fmu.getReal([vr["coupling_error_alpha_rad"]])[0]
+    assert estimate != 0.0, estimate
     fmu.terminate()
     fmu.freeInstance()
     jit = sys.modules["hsv_components.jit"]

@@ -188,3 +188,54 @@ def test_tsitouras_on_the_truth_model_compiled_and_python_alike_and_following_th
     assert errs[1e-6] > 10 * errs[1e-8] > 100 * errs[1e-10]
     with pytest.raises(ValueError, match="pair"):
         model.advance_adaptive(x0, u, 0.1, pair="dopri853")
+
+
+# ---------------------------------------------------------------------------------------
+# hold_error: the local error of a held input (the plants' coupling-error estimate)
+def test_hold_error_is_the_held_inputs_local_error_to_third_order_on_a_linear_ode():
+    """x' = A x + B u: holding u0 over h where u ramps to u1 errs by
+    int_0^h e^(A (h - s)) B du s / h ds (exact, by the augmented-matrix exponential);
+    hold_error's (h/2) df + (h^2/6) A df misses it by O(h^3 df) against an error of O(h df): the
+    relative miss falls 4x per halving (measured 3.9x; the first term alone would fall 2x)."""
+    from hsv_components.integrators import bind_to_model, hold_error
+    a = np.array([[-0.5, 1.0, 0.0], [-4.0, -0.8, 0.3], [0.0, 2.0, -3.0]])
+    b = np.array([[0.0, 0.2], [1.5, 0.0], [0.0, 0.7]])
+
+    def linear(_k, _aux, x, u, out):
+        out[:] = a @ np.asarray(x) + b @ np.asarray(u)
+
+    held_error = bind_to_model(hold_error, linear)
+    x = np.array([0.3, -0.1, 0.2])
+    u0, u1 = np.array([0.1, -0.2]), np.array([0.25, 0.1])
+    misses = []
+    for h in (0.2, 0.1, 0.05):
+        # [x; u; du/dt]' = [[A, B, 0], [0, 0, I], [0, 0, 0]] [x; u; du/dt]: x(h) for a ramp
+        big = np.zeros((7, 7))
+        big[:3, :3], big[:3, 3:5], big[3:5, 5:7] = a, b, np.eye(2)
+        ramp = expm(big * h) @ np.concatenate([x, u0, (u1 - u0) / h])
+        held = expm(big * h) @ np.concatenate([x, u0, np.zeros(2)])
+        exact = ramp[:3] - held[:3]
+        est = np.empty(3)
+        held_error(None, None, x, u0, u1, h, est)
+        misses.append(np.max(np.abs(est - exact)) / np.max(np.abs(exact)))
+    assert misses[0] < 0.05
+    assert 3.5 < misses[0] / misses[1] < 4.5 and 3.5 < misses[1] / misses[2] < 4.5
+
+
+def test_the_truth_models_hold_error_is_the_same_compiled_and_plain_and_names_its_errors():
+    from hsv_components.errors import OutOfDomainError
+    from hsv_components.operating_points.trim import trim
+    from hsv_components.physics.truth_model import TruthModel
+    from hsv_components.thesis import NOMINAL_ALTITUDE_M, NOMINAL_MACH
+    fast, slow = TruthModel(jit=True), TruthModel(jit=False)
+    tr = trim(slow, mach=NOMINAL_MACH, altitude_m=NOMINAL_ALTITUDE_M, gamma_rad=0.0)
+    x = np.array(tr.state) + np.array([1.0, 1e-3, 1e-3, 5.0, 1e-3, 1e-3, 1e-2, 1e-4, 1e-2, 1e-5, 1e-3])
+    u0, u1, h = tuple(tr.input), (tr.input[0] + 0.003, tr.input[1] - 0.02), 0.05
+    f0 = slow.derivatives(0.0, x, u0)
+    d1 = (0.5 * h) * (slow.derivatives(0.0, x, u1) - f0)
+    formula = d1 + (h / 3.0) * (slow.derivatives(0.0, x + d1, u0) - f0)
+    assert np.array_equal(fast.hold_error(x, u0, u1, h), formula)
+    assert np.array_equal(slow.hold_error(x, u0, u1, h), formula)
+    for model in (fast, slow):
+        with pytest.raises(OutOfDomainError, match="fuel"):
+            model.hold_error(x, u0, (u0[0], 5.0), h)

@@ -315,6 +315,27 @@ def test_the_embedded_estimate_is_the_true_local_error_to_leading_order(slave_fm
     assert abs(ratios[1] - 1.0) < 0.03
 
 
+@pytest.mark.parametrize("mode", ["variable", "variable_embedded"])
+def test_stretching_to_the_rows_saves_the_sliver_steps_and_keeps_the_accuracy(slave_fmus, mode):
+    """A proposal just under the row interval costs two steps per row without the stretch (the
+    step and a sliver); with the 1.1 rule it lands on the row.  Same rows, fewer steps, no
+    sliver, the error within the same bound, every row exactly on the grid."""
+    out = {}
+    for stretch in (1.0, 1.1):
+        m = make_master(slave_fmus, mode=mode, rtol=1e-3, atol=1e-3, h_max_s=0.1, stop_stretch=stretch)
+        try:
+            t, y, steps = run_loop(m, stop_s=4.0)
+        finally:
+            m.terminate()
+        assert len(t) == 41 and np.array_equal(t, np.arange(41) * 0.1)
+        # the smallest step after the start-up ramp (1, 2, 4, 8, 16 ms): the slivers
+        out[stretch] = (len(steps), min(h for _, h in steps[5:]), float(np.max(np.abs(y[:, 0] - analytic_x(t)))))
+    (n_clip, h_clip, e_clip), (n_str, h_str, e_str) = out[1.0], out[1.1]
+    # measured: Richardson 61 -> 60 steps, smallest 3.3 -> 3.8 ms; embedded 69 -> 67, 0.2 -> 7.1 ms
+    assert n_str < n_clip and h_str > h_clip
+    assert e_str < 1.1 * e_clip
+
+
 def test_the_embedded_mode_takes_one_pass_per_accepted_step(slave_fmus):
     m = make_master(slave_fmus, mode="variable_embedded", rtol=1e-4, atol=1e-6)
     try:

@@ -64,6 +64,8 @@ ERROR_TABLE = [
      ["h_min_s <= h_initial_s <= h_max_s", "0.5"]),
     ({"rtol = 1e-5": "rtol = 2.0"},
      ["master.rtol", "less than or equal to 1", "2.0"]),
+    ({"rtol = 1e-5": "rtol = 1e-5\nstop_stretch = 0.5"},
+     ["master.stop_stretch", "greater than or equal to 1", "0.5"]),
     ({"time_s = 0.0": "time_s = 75.0"},
      ["events[0].time_s=75.0", "must lie in the run [0, 60] s"]),
     ({'action = "set"': 'action = "ramp"'},

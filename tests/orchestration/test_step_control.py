@@ -6,7 +6,7 @@ import math
 import pytest
 from hypothesis import given, strategies as st
 
-from orchestration.step_control import (StepControlParams, StepController, next_stop, to_seconds,
+from orchestration.step_control import (StepControlParams, StepController, next_stop, step_end, to_seconds,
                                         to_ticks, weighted_rms)
 
 
@@ -56,6 +56,20 @@ def test_steps_land_exactly_on_stop_points():
     assert to_seconds(visited[-1]) == 1.0
 
 
+def test_a_step_just_short_of_a_stop_is_stretched_to_it_within_the_stretch_and_h_max():
+    """The 1.1 rule: the stop within 1.1 h is taken; farther, or beyond h_max, the step is h;
+    past the stop it is clipped; stretch 1 (the fixed-step master's) clips only."""
+    t, stop = to_ticks(5.0), to_ticks(5.1)
+    assert step_end(t, to_ticks(0.0988), stop, 1.1, to_ticks(0.1)) == stop
+    assert step_end(t, to_ticks(0.0910), stop, 1.1, to_ticks(0.1)) == stop  # 0.1 <= 1.1 * 0.091
+    assert step_end(t, to_ticks(0.0900), stop, 1.1, to_ticks(0.1)) == t + to_ticks(0.09)
+    assert step_end(t, to_ticks(0.0988), stop, 1.1, to_ticks(0.095)) == t + to_ticks(0.0988)
+    assert step_end(t, to_ticks(0.0988), stop, 1.0, to_ticks(0.1)) == t + to_ticks(0.0988)
+    assert step_end(t, to_ticks(0.5), stop, 1.0) == step_end(t, to_ticks(0.5), stop, 1.1) == stop
+    assert next_stop(t, to_ticks(0.0988), [to_ticks(1.0), stop], 1.1) == stop
+    assert next_stop(stop, to_ticks(0.05), [to_ticks(1.0), stop], 1.1) == stop + to_ticks(0.05)
+
+
 def test_ticks_are_exact_integers():
     assert to_ticks(0.1) * 3 == to_ticks(0.3)
     assert to_seconds(to_ticks(2200.0)) == 2200.0
@@ -83,6 +97,8 @@ def test_weighted_rms_with_per_variable_tolerances():
     (dict(rtol=0.0, atol=0.0), "not both 0"),
     (dict(safety=1.5), "safety=1.5"),
     (dict(shrink_min=1.0), "shrink_min=1.0"),
+    (dict(stop_stretch=0.9), r"stop_stretch=0.9: allowed \[1, 2\] \(1: never stretch\)"),
+    (dict(stop_stretch=2.5), "stop_stretch=2.5"),
 ])
 def test_bad_parameters(kw, match):
     with pytest.raises(ValueError, match=match):

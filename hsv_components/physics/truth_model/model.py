@@ -9,7 +9,8 @@ import numpy as np
 
 from ..atmosphere import ATMOSPHERE_CODES, atmosphere_function
 from ...integrators import (ADAPTIVE_H_MAX_S, DEFAULT_H_MAX_S, DEFAULT_PAIR, KERNEL_FUNCTIONS, PAIRS,
-                            adaptive_atol, bind_pair, bind_rk4, embedded_pair, rk4_advance, substeps)
+                            adaptive_atol, bind_pair, bind_rk4, bind_to_model, embedded_pair, hold_error,
+                            rk4_advance, substeps)
 from ...jit import JIT_ENABLED, KernelDomainError, compile_kernel, error_hook_kernel
 from ..params import VehicleParameters, default_parameters
 from ...state import N_MODES, N_STATES, InputIndex, StateIndex
@@ -25,6 +26,7 @@ _I = InputIndex
 _KERNELS: dict = {}
 _PY_RK4 = bind_rk4(truth_model_derivatives)
 _PY_PAIRS = {key: bind_pair(truth_model_derivatives, key) for key in PAIRS}
+_PY_HOLD_ERROR = bind_to_model(hold_error, truth_model_derivatives)
 
 
 def compiled_kernels() -> dict:
@@ -169,6 +171,7 @@ class TruthModel:
         self._k_loads = kernels.get("truth_model_load_values")
         self._k_deriv = kernels.get("truth_model_derivatives")
         self._k_rk4 = kernels.get("rk4_advance")
+        self._k_hold = kernels.get("hold_error")
         self._k_pairs = {key: kernels.get(p.function) for key, p in PAIRS.items()} if kernels else {}
 
     # ------------------------------------------------------------------------------------
@@ -316,6 +319,45 @@ class TruthModel:
         return out
 
     __call__ = derivatives
+
+    def hold_error(self, x, u_held, u_now, h_s: float) -> np.ndarray:
+        """The local error of holding ``u_held`` over the step of ``h_s`` that ended at ``x``,
+        when the input should have moved linearly to ``u_now``
+        (:func:`hsv_components.integrators.hold_error`: three derivative evaluations in one
+        compiled call).
+
+        Parameters
+        ----------
+        x : array_like
+            State at the end of the step, shape (11,) (SI).
+        u_held, u_now : array_like
+            The input held over the step and the input now, shape (2,).
+        h_s : float
+            The step [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The error per state, shape (11,) (SI).
+
+        Raises
+        ------
+        EnvelopeError, InputLimitError, OutOfDomainError
+            Where a derivative leaves the envelope, the input limits or a flow regime; never NaN.
+        """
+        out = np.empty(N_STATES)
+        if self._k_hold is not None:
+            try:
+                self._k_hold(self._c_arr, self._cum_arr, np.array(x, dtype=float), np.array(u_held, dtype=float),
+                             np.array(u_now, dtype=float), float(h_s), out)
+                return out
+            except (KernelDomainError, ZeroDivisionError):
+                pass  # re-run in Python for the error that names the quantity
+        res = [0.0] * N_STATES
+        _PY_HOLD_ERROR(self._c, self._cum, [float(v) for v in x], [float(v) for v in u_held],
+                       [float(v) for v in u_now], float(h_s), res)
+        out[:] = res
+        return out
 
     def advance_adaptive(self, x, u, h_s: float, rtol: float = 1e-8, h_try_s: float = 0.0,
                          h_max_s: float = ADAPTIVE_H_MAX_S, pair: str = DEFAULT_PAIR,
