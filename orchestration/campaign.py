@@ -79,8 +79,6 @@ parent writes results, so DIR need not be shared.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import os
 import sys
@@ -95,7 +93,7 @@ from hsv_components import jsonio
 from .campaign_criteria import CriterionOutcome, compact_history, evaluate_criteria, history_grid, run_metrics
 from .campaign_executor import (CaseInterrupted, CaseTask, CampaignProgress, run_case, run_dask, run_local,
                                 sigint_deferred)
-from .campaign_plan import PLAN_FORMAT, CampaignError, CasePlan, Plan, case_scenario, sample_plan, \
+from .campaign_plan import PLAN_FORMAT, CampaignError, CasePlan, Plan, case_scenario, fmu_hash, sample_plan, \
     scenario_fingerprint_model
 from .campaign_plots import plot_campaign
 from .campaign_schema import campaign_fmu_problems
@@ -141,11 +139,7 @@ def _fmu_tables(sc: Scenario, source: str, fmu_dir: Path | None) -> tuple[dict, 
                                  float(v.max) if v.max is not None else None)
                         for v in md.modelVariables if v.type == "Real"}
         if comp.fmu not in hashes:
-            cache = path.with_name(path.name + ".build.json")
-            try:
-                hashes[comp.fmu] = json.loads(cache.read_text())["source_hash"]
-            except (OSError, ValueError, KeyError):
-                hashes[comp.fmu] = hashlib.sha256(path.read_bytes()).hexdigest()
+            hashes[comp.fmu] = fmu_hash(path)
     fdir = next(iter(paths.values())).parent if paths else fmu_dir
     return variables, ranges, hashes, fdir
 
@@ -322,7 +316,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, workers: int | None =
     todo = [c for c in plan.cases if c.case_id not in rows]
     if max_new_cases is not None:
         todo = todo[: max(0, int(max_new_cases))]
-    tasks = [CaseTask(c, sc, str(path), str(fdir) if fdir else None, extra, hist) for c in todo]
+    tasks = [CaseTask(c, sc, str(path), str(fdir) if fdir else None, extra, hist, plan.fmu_hashes) for c in todo]
     n_total = len(plan.cases)
     done_before = sum(1 for cid in rows if cid in planned)
     prog = CampaignProgress(n_total, done_before, progress)

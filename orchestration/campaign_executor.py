@@ -25,7 +25,7 @@ import uuid
 from collections import Counter, deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable
@@ -33,7 +33,8 @@ from typing import Any, Callable
 import numpy as np
 
 from .campaign_criteria import compact_history, evaluate_criteria, run_metrics
-from .campaign_plan import CampaignError, CasePlan, case_scenario
+from .campaign_plan import CampaignError, CasePlan, case_scenario, fmu_hash
+from .composition import fmu_paths
 from .master import RunStopped
 from .progress import ProgressBar
 from .results import load_results
@@ -58,6 +59,9 @@ class CaseTask:
     fmu_dir: str | None
     extra_columns: tuple[str, ...]
     history_columns: tuple[str, ...]
+    #: the plan's FMU hashes (component ``fmu`` -> :func:`~orchestration.campaign_plan.fmu_hash`):
+    #: every case runs the FMUs the campaign was planned with
+    fmu_hashes: dict = field(default_factory=dict)
 
 
 _IN_CASE = False
@@ -131,8 +135,14 @@ def run_case(task: CaseTask) -> dict:
         sc = case_scenario(sc_base, case, task.extra_columns)
         (tmp / "scenario.toml").write_text(scenario_to_toml(sc))
         fmu_dir = Path(task.fmu_dir) if task.fmu_dir and Path(task.fmu_dir).is_dir() else None
+        if fmu_dir is not None:
+            _check_planned_fmus(sc, fmu_dir, task.fmu_hashes)
         try:
-            res = run_scenario(tmp / "scenario.toml", tmp, fmu_dir=fmu_dir, progress=False)
+            # the campaign's FMUs as they are: a worker never builds (a source edited during the
+            # campaign made every worker rebuild into the shared folder, and a process that has
+            # loaded an FMU cannot build one: every later case was an error)
+            res = run_scenario(tmp / "scenario.toml", tmp, fmu_dir=fmu_dir, progress=False,
+                               build_fmus=fmu_dir is None)
             completed, stop_reason = res.completed, res.stop_reason
             end_time_s = float(res.metadata.get("end_time_s", math.nan))
         except RunStopped as exc:  # e.g. initialization failed (an untrimmable dispersed model)
@@ -177,6 +187,19 @@ def run_case(task: CaseTask) -> dict:
     files = _read_files(tmp) if keep else None  # the .npz only: case_scenario writes no CSV
     shutil.rmtree(tmp, ignore_errors=True)
     return {"row": row, "history": history, "files": files}
+
+
+def _check_planned_fmus(sc: Scenario, fmu_dir: Path, planned: dict) -> None:
+    """Refuse a case whose FMUs are not the ones its campaign was planned with (rebuilt in the
+    folder since, by a run after an edit of their sources)."""
+    paths = fmu_paths(sc, fmu_dir, build=False)
+    for name, comp in sc.components.items():
+        want = planned.get(comp.fmu)
+        path = Path(paths.get(comp.fmu) or comp.fmu)
+        if want is not None and fmu_hash(path) != want:
+            raise CampaignError(f"components.{name}: the FMU {path} is not the one this campaign was planned "
+                                f"with (hash {fmu_hash(path)[:16]}, planned {want[:16]}): it was rebuilt since; "
+                                "a campaign runs one build of its FMUs (start it again in a new folder)")
 
 
 def _error_outcome(case: CasePlan, message: str) -> dict:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
@@ -139,6 +140,27 @@ def scenario_fingerprint_model(sc: Scenario) -> dict:
         d["campaign"].pop("cases", None)
         d["campaign"].pop("max_cases_per_worker", None)
     return d
+
+
+def fmu_hash(path) -> str:
+    """What a plan pins of an FMU file: the project build's source hash (its ``.build.json``),
+    else the SHA-256 of the file (a user's FMU).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The FMU file.
+
+    Returns
+    -------
+    str
+        The hash.
+    """
+    path = Path(path)
+    try:
+        return json.loads(path.with_name(path.name + ".build.json").read_text())["source_hash"]
+    except (OSError, ValueError, KeyError):
+        return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def sample_plan(sc: Scenario, n_cases: int | None = None, fmu_hashes: dict[str, str] | None = None) -> Plan:

@@ -52,7 +52,7 @@ DEFAULT_INITIAL_LINKS = (
 
 
 
-def fmu_paths(sc: Scenario, fmu_dir: Path | None = None) -> dict[str, Path]:
+def fmu_paths(sc: Scenario, fmu_dir: Path | None = None, build: bool = True) -> dict[str, Path]:
     """The built-in FMUs the scenario uses, built (or taken from the cache) into ``fmu_dir``.
 
     Parameters
@@ -61,6 +61,11 @@ def fmu_paths(sc: Scenario, fmu_dir: Path | None = None) -> dict[str, Path]:
         The validated scenario.
     fmu_dir : Path, optional
         Where the FMUs are built and cached (default :func:`fmus.build.default_fmu_dir`).
+    build : bool, optional
+        False: take the FMU files in ``fmu_dir`` as they are, built or not current (a campaign's
+        case: its parent built them once, and a process that has loaded an FMU cannot build
+        one: PythonFMU's builder then finds the FMU's own copy of its package, without the
+        binaries).
 
     Returns
     -------
@@ -70,7 +75,7 @@ def fmu_paths(sc: Scenario, fmu_dir: Path | None = None) -> dict[str, Path]:
     Raises
     ------
     MasterError
-        A kind whose FMU is not part of this build.
+        A kind whose FMU is not part of this build, or (``build=False``) not in ``fmu_dir``.
     """
     need = {c.fmu for c in sc.components.values() if c.fmu in BUILTIN_MODEL_IDENTIFIERS}
     paths: dict[str, Path] = {}
@@ -82,11 +87,19 @@ def fmu_paths(sc: Scenario, fmu_dir: Path | None = None) -> dict[str, Path]:
             if spec is None:
                 raise MasterError(f"fmu={kind!r}: the FMU {BUILTIN_MODEL_IDENTIFIERS[kind]} is not part of "
                                   f"this build (available: {sorted(by_id)})")
-            paths[kind] = build_fmu(spec, dest).path
+            if build:
+                paths[kind] = build_fmu(spec, dest).path
+                continue
+            path = Path(dest) / f"{spec.model_identifier}.fmu"
+            if not path.is_file():
+                raise MasterError(f"fmu={kind!r}: {path} does not exist, and this run builds no FMU "
+                                  "(a campaign's case runs the FMUs its campaign built)")
+            paths[kind] = path
     return paths
 
 
-def component_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> dict[str, tuple[Path, Any]]:
+def component_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None,
+                   build: bool = True) -> dict[str, tuple[Path, Any]]:
     """Each component's FMU file and model description (the built-in FMUs built if their
     sources changed; nothing is instantiated).
 
@@ -98,6 +111,8 @@ def component_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> di
         The scenario's file name (in the error messages).
     fmu_dir : pathlib.Path, optional
         Folder of the FMUs (default: the project's, built when their sources changed).
+    build : bool, optional
+        False: the FMUs in ``fmu_dir`` as they are (:func:`fmu_paths`).
 
     Returns
     -------
@@ -109,7 +124,7 @@ def component_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> di
     ScenarioError
         Naming each component whose FMU file does not exist or is not a readable FMU.
     """
-    paths = fmu_paths(sc, fmu_dir)
+    paths = fmu_paths(sc, fmu_dir, build)
     out, probs = {}, []
     for name, comp in sc.components.items():
         path = Path(paths.get(comp.fmu) or comp.fmu)
@@ -125,7 +140,8 @@ def component_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> di
     return out
 
 
-def check_scenario_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) -> dict[str, Path]:
+def check_scenario_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None,
+                        build: bool = True) -> dict[str, Path]:
     """:func:`component_fmus`, then the scenario checked against the model descriptions.
 
     Parameters
@@ -136,6 +152,8 @@ def check_scenario_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) 
         The scenario's file, for the messages.
     fmu_dir : Path, optional
         Where the built-in FMUs are built and cached.
+    build : bool, optional
+        False: the FMUs in ``fmu_dir`` as they are (:func:`fmu_paths`).
 
     Returns
     -------
@@ -148,7 +166,7 @@ def check_scenario_fmus(sc: Scenario, source: str, fmu_dir: Path | None = None) 
         Every problem of the scenario against the FMUs
         (:func:`~orchestration.scenario.check_against_fmus`).
     """
-    fmus = component_fmus(sc, source, fmu_dir)
+    fmus = component_fmus(sc, source, fmu_dir, build)
     check_against_fmus(sc, {n: variable_table(md) for n, (_, md) in fmus.items()}, source)
     use_shared_kernels(p for p, _ in fmus.values())
     return {n: p for n, (p, _) in fmus.items()}

@@ -187,7 +187,7 @@ def _mentions_interrupt(exc: BaseException) -> bool:
 
 
 def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = None,
-                 progress: bool = True) -> RunResult:
+                 progress: bool = True, build_fmus: bool = True) -> RunResult:
     """Run a scenario file end to end; see the module docstring.
 
     Before anything runs, the scenario is validated against the FMUs' model descriptions and
@@ -205,6 +205,9 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
         Folder of the FMUs (default: the project's, built when their sources changed).
     progress : bool, optional
         Print the set-up steps and a progress bar.
+    build_fmus : bool, optional
+        False: run the FMUs in ``fmu_dir`` as they are, never building one (a campaign's case:
+        :func:`orchestration.composition.fmu_paths`).
 
     Returns
     -------
@@ -226,7 +229,7 @@ def run_scenario(path: str | Path, out_dir: str | Path, fmu_dir: Path | None = N
         metadata (stop reason and traceback) first.
     """
     sc, digest = load_scenario(path)
-    paths = check_scenario_fmus(sc, str(path), fmu_dir)
+    paths = check_scenario_fmus(sc, str(path), fmu_dir, build_fmus)
     out = prepare_output_dir(out_dir)
     remove_stale_results(out, sc.outputs.file)
     t_wall = time.perf_counter()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -353,6 +354,46 @@ def test_a_case_that_raises_is_an_error_row(tmp_path, scenario_file):
     assert row["status"] == "error" and row["passed"] is False and row["case_id"] == 3
     assert "components.actuator.fmu='missing/Actuator.fmu': no such file" in row["error"]
     assert row["kept"] is True and math.isnan(row["end_time_s"])
+
+
+def _copied_fmus(src: Path, dest: Path, plant_hash: str) -> Path:
+    """The campaign's FMU folder copied, its plant's recorded source hash set to ``plant_hash``
+    (as after an edit of the plant's sources: a building run would now rebuild it)."""
+    shutil.copytree(src, dest)
+    stamp = dest / "HsvTruthModelPlant.fmu.build.json"
+    record = json.loads(stamp.read_text())
+    record["source_hash"] = plant_hash
+    stamp.write_text(json.dumps(record))
+    return dest
+
+
+@pytest.mark.integration
+def test_a_case_runs_the_campaigns_fmus_as_they_are_and_builds_none(tmp_path, scenario_file, fmu_dir, local_run):
+    """A case never builds: its FMUs are the ones the campaign planned with, even when their
+    sources have changed since (a worker that rebuilt into the shared folder after an edit made
+    every later case an error: PythonFMU's builder, in a process that has loaded an FMU, finds
+    that FMU's copy of its package, without the binaries)."""
+    folder = _copied_fmus(fmu_dir, tmp_path / "fmus", "0" * 64)
+    plant = folder / "HsvTruthModelPlant.fmu"
+    before = (plant.stat().st_mtime_ns, plant.read_bytes())
+    sc, _ = load_scenario(scenario_file)
+    planned = {"plant": "0" * 64}
+    out = run_case(CaseTask(sample_plan(sc).cases[0], sc, "t", str(folder), (), (), planned))
+    assert out["row"]["status"] in ("passed", "failed"), out["row"].get("error")
+    assert out["row"]["completed"] is True
+    assert (plant.stat().st_mtime_ns, plant.read_bytes()) == before
+    assert json.loads((folder / "HsvTruthModelPlant.fmu.build.json").read_text())["source_hash"] == "0" * 64
+
+
+@pytest.mark.integration
+def test_a_case_refuses_fmus_rebuilt_since_its_campaign_was_planned(tmp_path, scenario_file, fmu_dir, local_run):
+    folder = _copied_fmus(fmu_dir, tmp_path / "fmus", "1" * 64)
+    sc, _ = load_scenario(scenario_file)
+    out = run_case(CaseTask(sample_plan(sc).cases[0], sc, "t", str(folder), (), (), {"plant": "0" * 64}))
+    row = out["row"]
+    assert row["status"] == "error" and row["passed"] is False
+    assert (f"components.plant: the FMU {folder / 'HsvTruthModelPlant.fmu'} is not the one this campaign was "
+            "planned with (hash 1111111111111111, planned 0000000000000000): it was rebuilt since") in row["error"]
 
 
 @pytest.mark.slow
