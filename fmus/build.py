@@ -46,6 +46,7 @@ import json
 import os
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -277,6 +278,8 @@ def build_fmu(spec: FmuSpec, dest_dir: str | Path | None = None, force: bool = F
     digest = source_hash(spec)
     if not force and fmu.is_file() and _cached_hash(fmu) == digest:
         return BuildResult(fmu, False, time.perf_counter() - t0, digest)
+    if _pythonfmu_is_an_fmus_copy():
+        return _build_in_a_child(spec, dest_dir, digest, t0)
     saved_path = list(sys.path)  # PythonFMU's builder puts the staging folder on sys.path
     saved_modules = set(sys.modules)
     staging = ""
@@ -316,6 +319,29 @@ def build_fmu(spec: FmuSpec, dest_dir: str | Path | None = None, force: bool = F
     return BuildResult(fmu, True, time.perf_counter() - t0, digest)
 
 
+def _pythonfmu_is_an_fmus_copy() -> bool:
+    """Whether ``pythonfmu`` in this process is an FMU's copy (``resources/pythonfmu`` of an
+    FMU loaded here: it has no ``resources/binaries``, so its builder writes FMUs without a
+    library)."""
+    mod = sys.modules.get("pythonfmu")
+    if mod is None or not getattr(mod, "__file__", None):
+        return False
+    return not (Path(mod.__file__).parent / "resources" / "binaries").is_dir()
+
+
+def _build_in_a_child(spec: FmuSpec, dest_dir: Path, digest: str, t0: float) -> BuildResult:
+    """:func:`build_fmu` in a fresh process (``python -m fmus.build --only``): this one has
+    loaded an FMU, whose copy of PythonFMU cannot build one."""
+    fmu = dest_dir / f"{spec.model_identifier}.fmu"
+    cmd = [sys.executable, "-m", "fmus.build", "-o", str(dest_dir), "--only", spec.model_identifier, "--force"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0 or _cached_hash(fmu) != digest:
+        raise RuntimeError(f"{spec.model_identifier}: building it in a fresh process (this one has loaded an "
+                           f"FMU, whose copy of PythonFMU cannot build) failed, exit {proc.returncode}:\n"
+                           f"  {' '.join(cmd)}\n{(proc.stdout + proc.stderr).strip()[-3000:]}")
+    return BuildResult(fmu, True, time.perf_counter() - t0, digest)
+
+
 def _validate(fmu: Path) -> None:
     try:
         from fmpy.validation import validate_fmu
@@ -345,6 +371,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-o", "--output", default=str(default_fmu_dir()),
                     help="destination folder (default: the per-user FMU cache, %(default)s)")
     ap.add_argument("--force", action="store_true", help="rebuild even if the cache is current")
+    ap.add_argument("--only", action="append", choices=[s.model_identifier for s in FMUS], default=None,
+                    metavar="MODEL_ID", help="build only this FMU (repeatable; default: all)")
     args = ap.parse_args(argv)
     from hsv_components import jit
     t0 = time.perf_counter()
@@ -358,6 +386,8 @@ def main(argv: list[str] | None = None) -> int:
     remove = jit.on_compile(announce)
     try:
         for spec in FMUS:
+            if args.only and spec.model_identifier not in args.only:
+                continue
             r = build_fmu(spec, args.output, args.force)
             print(f"{spec.model_identifier:20s} {'built ' if r.rebuilt else 'cached'} {r.seconds:6.2f} s"
                   f"  {r.path}")

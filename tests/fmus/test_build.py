@@ -163,6 +163,42 @@ def test_build_is_cached_by_source_hash(fmu_paths, tmp_path):
     assert forced.rebuilt and forced.path.stat().st_mtime_ns != mtime
 
 
+#: load an FMU (its copy of PythonFMU is then the ``pythonfmu`` of the process), then build one
+LOAD_THEN_BUILD = """
+import json, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+src, dest = sys.argv[1], sys.argv[2]
+md = read_model_description(src)
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(src), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="loaded")
+fmu.instantiate()
+import fmus.build as build
+spec = next(s for s in build.FMUS if s.model_identifier == "HsvActuator")
+r = build.build_fmu(spec, dest)
+print(json.dumps({"rebuilt": r.rebuilt, "path": str(r.path), "pythonfmu": sys.modules["pythonfmu"].__file__}))
+"""
+
+
+@pytest.mark.integration
+def test_a_process_that_has_loaded_an_fmu_still_builds_one(fmu_paths, tmp_path):
+    """An FMU loaded in this process puts its own copy of PythonFMU (no ``resources/binaries``)
+    in place of the package; its builder wrote FMUs without a library ("PythonFMU wrote no
+    binaries/linux64/...", every case of a campaign whose sources were edited while it ran).
+    The build then runs in a fresh process and gives a valid FMU."""
+    import subprocess
+    import sys
+    dest = tmp_path / "built"
+    proc = subprocess.run([sys.executable, "-c", LOAD_THEN_BUILD, str(fmu_paths[ACTUATOR]), str(dest)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    res = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert "/resources/pythonfmu/" in res["pythonfmu"]  # the loaded FMU's copy was the package
+    assert res["rebuilt"] and validate_fmu(res["path"]) == []
+    with zipfile.ZipFile(res["path"]) as z:
+        assert f"binaries/linux64/{ACTUATOR}.so" in z.namelist()
+
+
 def test_source_hash_covers_pythonfmu_version_and_library(monkeypatch):
     build = load_build_module()
     spec = build.FMUS[0]
