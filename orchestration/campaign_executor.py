@@ -139,8 +139,7 @@ def run_case(task: CaseTask) -> dict:
             _check_planned_fmus(sc, fmu_dir, task.fmu_hashes)
         try:
             # the campaign's FMUs as they are: a worker never builds (a source edited during the
-            # campaign made every worker rebuild into the shared folder, and a process that has
-            # loaded an FMU cannot build one: every later case was an error)
+            # campaign made every worker rebuild into the shared folder, mid-campaign)
             res = run_scenario(tmp / "scenario.toml", tmp, fmu_dir=fmu_dir, progress=False,
                                build_fmus=fmu_dir is None)
             completed, stop_reason = res.completed, res.stop_reason
@@ -195,10 +194,13 @@ def _check_planned_fmus(sc: Scenario, fmu_dir: Path, planned: dict) -> None:
     paths = fmu_paths(sc, fmu_dir, build=False)
     for name, comp in sc.components.items():
         want = planned.get(comp.fmu)
+        if want is None:
+            continue
         path = Path(paths.get(comp.fmu) or comp.fmu)
-        if want is not None and fmu_hash(path) != want:
+        got = fmu_hash(path)
+        if got != want:
             raise CampaignError(f"components.{name}: the FMU {path} is not the one this campaign was planned "
-                                f"with (hash {fmu_hash(path)[:16]}, planned {want[:16]}): it was rebuilt since; "
+                                f"with (hash {got[:16]}, planned {want[:16]}): it was rebuilt since; "
                                 "a campaign runs one build of its FMUs (start it again in a new folder)")
 
 

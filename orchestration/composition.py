@@ -63,9 +63,7 @@ def fmu_paths(sc: Scenario, fmu_dir: Path | None = None, build: bool = True) -> 
         Where the FMUs are built and cached (default :func:`fmus.build.default_fmu_dir`).
     build : bool, optional
         False: take the FMU files in ``fmu_dir`` as they are, built or not current (a campaign's
-        case: its parent built them once, and a process that has loaded an FMU cannot build
-        one: PythonFMU's builder then finds the FMU's own copy of its package, without the
-        binaries).
+        case: its parent built them once, and every case runs that one build).
 
     Returns
     -------

@@ -111,7 +111,7 @@ class FmuHandle:
 #: each value: the trim solver's least-squares steps run on LAPACK, whose OpenBLAS kernel is
 #: chosen by CPU at run time, so the converged trim differs by a few ULP from one machine to the
 #: next (measured with OPENBLAS_CORETYPE: SkylakeX, Zen, Haswell and Sandybridge kernels spread
-#: alpha over 7 ULP and the elevator over 2); equal bit for bit on a machine with the kernel it
+#: alpha over 6 ULP, the elevator over 7 and phi over 2); equal bit for bit on a machine with the kernel it
 #: was solved with (Zen, AMD EPYC)
 TRIM_ULPS = 16
 

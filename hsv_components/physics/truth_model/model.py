@@ -348,8 +348,9 @@ class TruthModel:
         out = np.empty(N_STATES)
         if self._k_hold is not None:
             try:
-                self._k_hold(self._c_arr, self._cum_arr, np.array(x, dtype=float), np.array(u_held, dtype=float),
-                             np.array(u_now, dtype=float), float(h_s), out)
+                # x is not modified (the kernel works on copies): no copy of a float64 array
+                self._k_hold(self._c_arr, self._cum_arr, np.asarray(x, dtype=float), np.asarray(u_held, dtype=float),
+                             np.asarray(u_now, dtype=float), float(h_s), out)
                 return out
             except (KernelDomainError, ZeroDivisionError):
                 pass  # re-run in Python for the error that names the quantity
