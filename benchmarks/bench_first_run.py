@@ -6,15 +6,17 @@ machine's caches is used or touched.  Compilation is measured by numba's own ``n
 events (the time of the outermost compilations, a caller's including its callees'), not by
 wall time; wall times are printed next to them.
 
-1. **cold compile per kernel** (library, empty cache): the first call of each compiled entry
+1. **cold compile per kernel** (library, empty cache, the library's archive off): the first call of each compiled entry
    point of the truth model (``truth_model_loads`` with every callee, ``truth_model_derivatives``,
    RK4, Dormand-Prince 5(4)) and of the CDM (derivatives, RK4, Dormand-Prince 5(4));
-2. **build** of the 7 FMUs by one user (the time includes compiling the kernels ahead of time);
+2. **build** of the 7 FMUs by one user (the kernels from the library's archive; 2b: compiled
+   ahead of time without it);
 3. **first run of a fresh user** with those FMUs (empty home): ``thesis_mach_tracking`` through
    ``orchestration.api.run_scenario`` (what ``hsv-cosim run`` calls), set-up and compile times;
 4. **second run** of that user;
 5. **fresh install**: a user with an empty home and no FMUs built: the same run, which builds the
-   FMUs first;
+   FMUs first (5b: the same without the library's archive of compiled kernels,
+   ``HSV_COSIM_LIBRARY_KERNELS=0``: what a kernel edit costs until the archives are refreshed);
 6. **unwritable home** (``HOME`` below a regular file, so that even root cannot create it): two
    successive loads of the truth-model plant FMU in fresh processes (fmpy: extract,
    instantiate, initialize, 10 doSteps).
@@ -86,7 +88,9 @@ BUILD = LISTENER + textwrap.dedent("""
     from fmus.build import build_all
     t0 = _t.perf_counter()
     build_all(sys.argv[1])
-    print(json.dumps({"wall_s": _t.perf_counter() - t0, "compile_s": _C["seconds"]}))
+    from hsv_components import jit  # counts the build's child process (portable kernels) too
+    print(json.dumps({"wall_s": _t.perf_counter() - t0,
+                      "compile_s": max(_C["seconds"], jit.compile_stats().seconds)}))
 """)
 
 RUN = LISTENER + textwrap.dedent("""
@@ -97,8 +101,11 @@ RUN = LISTENER + textwrap.dedent("""
                            scenario__stop_time_s=float(sys.argv[3]))
     wall = _t.perf_counter() - t0
     loop = run.record.statistics.raw["wall_time_s"]
+    from hsv_components import jit  # counts the FMU build's child process (portable kernels) too
+    st = jit.compile_stats()
     print(json.dumps({"wall_s": wall, "loop_s": loop, "setup_s": wall - loop,
-                      "compile_s": _C["seconds"], "compilations": _C["count"],
+                      "compile_s": max(_C["seconds"], st.seconds),
+                      "compilations": max(_C["count"], st.count),
                       "completed": run.record.completed}))
 """)
 
@@ -127,7 +134,9 @@ LOAD = LISTENER + textwrap.dedent("""
 """)
 
 
-def child(code: str, args: list[str], home: Path, tmp: Path, label: str) -> dict:
+def child(code: str, args: list[str], home: Path, tmp: Path, label: str, library: bool = True) -> dict:
+    """``code`` in a fresh process with its own home and temporary folder; its JSON result.
+    ``library``: the library's archive of compiled kernels is used (the default of hsv-cosim)."""
     env = {k: v for k, v in os.environ.items()
            if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "HSV_COSIM_FMU_DIR",
                         "HSV_COSIM_KERNEL_CACHE_PATH", "HSV_COSIM_FMU_LIBRARY_DIR")}
@@ -137,6 +146,7 @@ def child(code: str, args: list[str], home: Path, tmp: Path, label: str) -> dict
                # hsv_components could set it (as hsv-cosim up to issue 13 part 5 did)
                NUMBA_CACHE_DIR=str(home / ".cache" / "hsv-cosim" / "numba"))
     env["PYTHONPATH"] = os.environ.get("PYTHONPATH", str(ROOT))
+    env["HSV_COSIM_LIBRARY_KERNELS"] = "1" if library else "0"
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", code, *args], env=env, cwd=tmp, capture_output=True,
                           text=True, timeout=1800)  # cwd: "-c" puts it first on sys.path
@@ -166,8 +176,8 @@ def main(argv: list[str] | None = None) -> int:
             p.mkdir()
             return p
 
-        print("1. cold compile per kernel (library, empty kernel cache):")
-        res = child(KERNELS, [], home("h_kernels"), top / "t_kernels", "kernels")
+        print("1. cold compile per kernel (library, empty kernel cache, without the library's archive):")
+        res = child(KERNELS, [], home("h_kernels"), top / "t_kernels", "kernels", library=False)
         total = 0.0
         for name, r in res.items():
             if name in ("process_wall_s", "stderr"):
@@ -180,6 +190,10 @@ def main(argv: list[str] | None = None) -> int:
         builder = home("h_builder")
         res = child(BUILD, [str(fmu_dir)], builder, top / "t_builder", "build")
         print(f"2. build of the 7 FMUs: {res['wall_s']:.1f} s, of which compiling {res['compile_s']:.1f} s")
+        res = child(BUILD, [str(top / "fmus_no_archive")], home("h_builder_no_archive"),
+                    top / "t_builder_no_archive", "build without the archive", library=False)
+        print(f"2b. the same without the library's archive: {res['wall_s']:.1f} s, of which compiling"
+              f" {res['compile_s']:.1f} s")
 
         user = home("h_user")
         for label in ("3. first run, fresh user (FMUs built)", "4. second run, same user"):
@@ -198,6 +212,10 @@ def main(argv: list[str] | None = None) -> int:
                   f" loop {r['loop_s']:.1f} s")
             for line in r["stderr"]:
                 print(f"     | {line}")
+            r = child(RUN, [str(top / "out_fresh_b"), str(top / "fmus_fresh_b"), str(args.stop_time_s)],
+                      home("h_fresh_b"), top / "t_fresh_b", "fresh install without the archive", library=False)
+            print(f"5b. the same without the library's archive: compile {r['compile_s']:.2f} s"
+                  f" ({r['compilations']} compilations); set-up {r['setup_s']:.1f} s (build included)")
 
         (top / "a_file").write_text("")
         blocked = top / "a_file" / "home"  # below a regular file: nothing can create it

@@ -48,13 +48,14 @@ def integrator_cost(model, x0, u, repeats):
     out = np.empty(11)
     res = {}
     dp = []
+    dopri54 = model._k_pairs["dopri54"]  # the plants' default pair, compiled
     for _ in range(repeats + 1):
         stats = np.zeros(3)
         x, h_next = x0.copy(), 0.0
         t0 = time.perf_counter_ns()
         for _ in range(100):  # 100 communication steps of 10 ms
-            h_next = model._k_dopri54(model._c_arr, model._cum_arr, x, u, 0.01, 1e-8, atol, h_next,
-                                      integrators.ADAPTIVE_H_MAX_S, out, stats)
+            h_next = dopri54(model._c_arr, model._cum_arr, x, u, 0.01, 1e-8, atol, h_next,
+                             integrators.ADAPTIVE_H_MAX_S, out, stats)
             x[:] = out
         dp.append((time.perf_counter_ns() - t0) / 1e3 / stats[2])
     res["dopri54_per_evaluation"] = _stats(dp[1:])

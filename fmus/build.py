@@ -16,12 +16,13 @@ heap), and the FMU is checked with ``fmpy.validation.validate_fmu`` (a problem i
 
 Compiled kernels: the FMUs that run the model kernels (all but the actuator and the sensor)
 ship them compiled.  Before the first of them is built, :func:`compiled_kernel_folders`
-compiles (or loads from the kernel cache) every kernel of the truth model and the CDM
-(:func:`hsv_components.analysis.kernels.warm_kernels`, about 7 s on an empty cache, once per process);
+has a child process load every kernel of the truth model, the CDM and the controller from the
+library's archive (``hsv_components/data/kernel_cache``, compiled for the x86-64 baseline CPU),
+or compile them for that CPU when the archive is not current (about 30 s; once per process);
 numba's cache files go into the FMU's ``resources/kernel_cache/<tag>-<digest>/`` and into
 ``<dest>/.kernel_cache/`` (the master's read-only kernel cache for the scenario checks).  The
 cache is keyed by the sources' content, so the FMU's unzipped copy of ``hsv_components`` finds
-it wherever it is unzipped; numba uses it on a machine with the build's CPU model, Python
+it wherever it is unzipped; numba uses it on any x86-64 machine with the build's Python
 version and numba version, and compiles otherwise (the FMU logs it).
 
 Cache: the SHA-256 of every source that goes into an FMU (the slave script, hsv_fmu_support,
@@ -41,6 +42,7 @@ Command line: ``hsv-cosim build-fmus [-o DIR] [--force]`` or ``python -m fmus.bu
 from __future__ import annotations
 
 import argparse
+import atexit
 import hashlib
 import json
 import os
@@ -171,19 +173,28 @@ def _ships_kernels(spec: FmuSpec) -> bool:
 
 
 def compiled_kernel_folders() -> dict[str, Path]:
-    """Compile (or load) every model kernel ahead of time, once per process
-    (:func:`hsv_components.analysis.kernels.warm_kernels`); cache folder name -> its path in the writable
-    kernel cache (empty without numba or without a writable cache: nothing is shipped)."""
+    """Every model kernel compiled ahead of time for the x86-64 baseline CPU, once per process
+    (:func:`hsv_components.analysis.kernels.warm_portable_kernels`: a child process, which loads
+    them from the library's archive when it is current and compiles them otherwise); cache
+    folder name -> its path (in ``<writable kernel cache>/portable``, else a temporary folder
+    removed at exit; empty without numba).  Portable, so that an FMU built here runs its
+    kernels without compiling on any x86-64 machine with the same Python version."""
     global _warmed
     if _warmed is None:
         from hsv_components import jit
-        from hsv_components.analysis.kernels import warm_kernels
-        # one process: a helper compiling the CDM's kernels on the second core was measured
-        # slower on a loaded 2-core machine (8.1 s of waiting against 7.4 s)
-        folders = warm_kernels()
+        from hsv_components.analysis.kernels import warm_portable_kernels
+        if not jit.JIT_ENABLED:
+            _warmed = {}
+            return _warmed
         root = jit.cache_status().directory
-        _warmed = {} if root is None else {
-            name: Path(root) / name for name in folders.values() if (Path(root) / name).is_dir()}
+        if root is not None:
+            portable = Path(root) / "portable"
+        else:
+            portable = Path(tempfile.mkdtemp(prefix="hsv-cosim-kernels-"))
+            atexit.register(shutil.rmtree, portable, ignore_errors=True)
+        res = warm_portable_kernels(portable)
+        _warmed = {name: Path(res["cache"]) / name for name in res["folders"].values()
+                   if (Path(res["cache"]) / name).is_dir()}
     return _warmed
 
 

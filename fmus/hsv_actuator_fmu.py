@@ -2,7 +2,7 @@
 
 A thin adapter (STYLE G6) around :mod:`hsv_components.control.actuator`: two first-order channels
 x_dot = clip(w (clip(u, x_min, x_max) - x), -r, r), advanced over each communication step in
-closed form by :func:`hsv_components.control.actuator.step_exact` (exact for any step size, so every
+closed form by :func:`hsv_components.control.actuator.step_exact_values` (exact for any step size, so every
 step lands exactly; no substeps).
 
 Inputs (held over each doStep)
@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 
 from hsv_components.control.actuator import (ELEVATOR, FUEL_AIR_RATIO, ActuatorChannel,
-                                             channel_derivative, limited_command, step_exact)
+                                             channel_derivative, limited_command, step_exact_values)
 from hsv_fmu_support.slave import HsvSlave
 from hsv_fmu_support.table import INPUTS, PARAMETERS, boolean, real
 
@@ -130,13 +130,12 @@ class HsvActuator(HsvSlave):
 
     def step(self, current_time: float, step_size: float) -> bool:
         de, phi = self._channels
-        a = step_exact(de, self.elevator_rad, self.elevator_cmd_rad, step_size)
-        b = step_exact(phi, self.fuel_air_ratio, self.fuel_air_ratio_cmd, step_size)
-        self.elevator_rad, self.elevator_rate_rad_s = a.position, a.rate
-        self.elevator_position_saturated, self.elevator_rate_limited = a.position_saturated, a.rate_limited
-        self.fuel_air_ratio, self.fuel_air_ratio_rate_1_s = b.position, b.rate
-        self.fuel_air_ratio_position_saturated, self.fuel_air_ratio_rate_limited = (
-            b.position_saturated, b.rate_limited)
+        (self.elevator_rad, self.elevator_rate_rad_s, self.elevator_position_saturated,
+         self.elevator_rate_limited) = step_exact_values(de, self.elevator_rad, self.elevator_cmd_rad,
+                                                         step_size)
+        (self.fuel_air_ratio, self.fuel_air_ratio_rate_1_s, self.fuel_air_ratio_position_saturated,
+         self.fuel_air_ratio_rate_limited) = step_exact_values(phi, self.fuel_air_ratio,
+                                                               self.fuel_air_ratio_cmd, step_size)
         return True
 
     def on_state_restored(self) -> None:

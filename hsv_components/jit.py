@@ -17,8 +17,8 @@ compiler needed) compiles the *same* functions to machine code.  Nothing is writ
 :func:`compile_kernel` rebinds the globals of a set of functions so that they call each
 other's compiled versions, then compiles them with ``numba.njit`` on first call.
 
-**Kernel cache** (compiling the truth model's kernels takes about 5 s, all of them about 7 s;
-loading them from the cache about 0.2 s).  numba's own cache is keyed by the *path* of each
+**Kernel cache** (compiling all the kernels takes 20-30 s on an empty cache; loading them
+from the cache about 0.2 s).  numba's own cache is keyed by the *path* of each
 source file, so a copy of the library in a fresh folder (an FMU unzipped by an importer)
 misses it.  The kernels here use a cache of their own (:class:`_KernelCache`, built on numba's
 ``FunctionCache``) keyed by *content*: one folder per kernel, ``<tag>-<digest>``, the digest
@@ -34,11 +34,21 @@ for the installed package and for any copy of it.  Where the cache lives
 3. else nothing is saved (a warning says so) and only the read-only caches below are used.
 
 Read-only caches are searched after it, in order: ``$HSV_COSIM_KERNEL_CACHE_PATH``
-(``os.pathsep``-separated folders) and the folders given to :func:`add_kernel_cache_dir`; an
-FMU adds the cache compiled at its build and shipped in its ``resources/kernel_cache``
-(``fmus/build.py``).  An entry found there is copied into the writable cache.  numba checks
-each entry against the numba version, the Python version and the CPU (a cache compiled on
-another CPU model is ignored and the kernel is compiled).
+(``os.pathsep``-separated folders), the folders given to :func:`add_kernel_cache_dir` (an
+FMU adds the cache shipped in its ``resources/kernel_cache``, ``fmus/build.py``) and last the
+library's own archive (:func:`library_kernel_cache`).  An entry found there is copied into the
+writable cache.  numba checks each entry against the numba version, the Python version and the
+CPU; a read-only cache may hold entries for this machine's CPU or *portable* ones, compiled for
+the x86-64 baseline (numba's ``NUMBA_CPU_NAME=generic``, no CPU features: measured as fast as
+this machine's code on the truth model, and giving the same bits), which any x86-64 CPU loads.
+
+**The library's archive.**  ``hsv_components/data/kernel_cache/cp<major><minor>.tar.xz``, one
+per supported Python (about 0.8 MB each), holds every kernel compiled for that baseline
+(``python -m orchestration.tools.ship_kernels``; a test fails when a kernel source changes
+until they are compiled again).  The first process on a machine unpacks the one for its Python
+into ``<writable cache>/library-<digest>`` (0.1 s), so that a fresh install compiles nothing:
+not in its first run, nor when it builds its FMUs (which ship those portable entries).
+``HSV_COSIM_LIBRARY_KERNELS=0`` leaves it out (the kernels are then compiled, about 30 s).
 
 :func:`compile_stats` counts the kernel compilations (cache misses) of the process and their
 time, for the progress output; :func:`on_compile` registers a callback called when one starts.
@@ -59,6 +69,10 @@ import time
 import types
 from dataclasses import dataclass
 from typing import Callable, Iterable
+
+# in a module of their own: the truth-model kernel compiles the hook, so its cache key covers
+# the hook's file, and an edit of this cache machinery must not make every cache stale
+from .kernel_errors import KernelDomainError, error_hook_kernel  # noqa: F401 - re-exported
 
 numba = None
 if os.environ.get("HSV_COSIM_JIT", "1").strip().lower() not in ("0", "false", "no", "off"):
@@ -190,10 +204,111 @@ def add_kernel_cache_dir(path) -> bool:
 
 def kernel_cache_dirs() -> list[str]:
     """The read-only caches searched, in order: ``$HSV_COSIM_KERNEL_CACHE_PATH``, then
-    :func:`add_kernel_cache_dir`'s."""
+    :func:`add_kernel_cache_dir`'s, then the library's own (:func:`library_kernel_cache`)."""
     env = [os.path.abspath(p) for p in os.environ.get(CACHE_PATH_ENV, "").split(os.pathsep) if p.strip()]
     with _LOCK:
-        return env + [p for p in _EXTRA_DIRS if p not in env]
+        dirs = env + [p for p in _EXTRA_DIRS if p not in env]
+    shipped = library_kernel_cache()
+    return dirs + ([shipped] if shipped is not None and shipped not in dirs else [])
+
+
+# ------------------------------------------------------------ the library's portable kernels
+#: the folder of the kernel archives shipped with the library, one per Python version
+LIBRARY_CACHE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "kernel_cache")
+#: ``0`` (or false/no/off) in the environment: the library's archive is not used (a fresh compile)
+LIBRARY_CACHE_ENV = "HSV_COSIM_LIBRARY_KERNELS"
+#: the CPU name of the portable entries (numba's ``NUMBA_CPU_NAME=generic``: the x86-64 baseline,
+#: no CPU features), whatever the CPU that loads them
+PORTABLE_CPU_NAME = "generic"
+_LIBRARY_CACHE: list = []  # [folder or None], resolved once
+
+
+def library_kernel_archive(python: tuple[int, int] | None = None) -> str:
+    """The path of the library's kernel archive for a Python version (default: this one),
+    ``<package>/data/kernel_cache/cp<major><minor>.tar.xz`` (it may not exist).
+
+    Parameters
+    ----------
+    python : (int, int), optional
+        Major and minor version (default: the running interpreter's).
+
+    Returns
+    -------
+    str
+        The path.
+    """
+    major, minor = python if python is not None else sys.version_info[:2]
+    return os.path.join(LIBRARY_CACHE_DIR, f"cp{major}{minor}.tar.xz")
+
+
+def library_cache_enabled() -> bool:
+    """False if :data:`LIBRARY_CACHE_ENV` is ``0``/false/no/off (the library's archive is then
+    not used)."""
+    return os.environ.get(LIBRARY_CACHE_ENV, "1").strip().lower() not in ("0", "false", "no", "off")
+
+
+def library_kernel_cache() -> str | None:
+    """The library's portable kernels, unpacked: the archive :func:`library_kernel_archive`
+    (compiled for the x86-64 baseline, :data:`PORTABLE_CPU_NAME`, by
+    ``python -m orchestration.tools.ship_kernels``) extracted once into
+    ``<writable cache>/library-<archive digest>``.  None without numba, without an archive for
+    this Python, without a writable cache, with :data:`LIBRARY_CACHE_ENV` off, or if the archive
+    cannot be read (a one-line warning says so; the kernels are then compiled)."""
+    if _LIBRARY_CACHE:
+        return _LIBRARY_CACHE[0]
+    folder = None
+    archive = library_kernel_archive()
+    on = library_cache_enabled()
+    root = cache_status().directory if numba is not None and on and os.path.isfile(archive) else None
+    if root is not None:
+        try:
+            folder = _unpack_archive(archive, root)
+        except Exception as exc:  # noqa: BLE001 - a damaged archive costs a compile, never an error
+            _warn(f"hsv-cosim: the library's compiled kernels {archive} cannot be read"
+                  f" ({type(exc).__name__}: {exc}); the kernels are compiled instead")
+    with _LOCK:
+        if not _LIBRARY_CACHE:
+            _LIBRARY_CACHE.append(folder)
+        return _LIBRARY_CACHE[0]
+
+
+def _warn(msg: str) -> None:
+    try:
+        sys.stderr.write(msg + "\n")
+        sys.stderr.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _unpack_archive(archive: str, root: str) -> str:
+    """Extract ``archive`` into ``root/library-<its SHA-256, 12 hex>`` unless there already; the
+    folder (complete or absent: extracted beside it, then renamed)."""
+    import tarfile  # lazy: only the first process on a machine unpacks
+
+    with open(archive, "rb") as fh:
+        digest = hashlib.sha256(fh.read()).hexdigest()[:12]
+    folder = os.path.join(root, f"library-{digest}")
+    if os.path.isdir(folder):
+        return folder
+    tmp = tempfile.mkdtemp(prefix=f"library-{digest}.", dir=root)
+    try:
+        with tarfile.open(archive, "r:xz") as tar:
+            members = tar.getmembers()
+            for m in members:  # only plain files and folders, inside the target
+                parts = m.name.split("/")
+                if not (m.isfile() or m.isdir()) or m.name.startswith("/") or ".." in parts:
+                    raise ValueError(f"member {m.name!r} is not a plain file below the archive's root")
+            tar.extractall(tmp, members=members, **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))
+        try:
+            os.rename(tmp, folder)
+        except OSError:  # another process was first
+            if not os.path.isdir(folder):
+                raise
+    finally:
+        if os.path.isdir(tmp):
+            import shutil  # lazy: as above
+            shutil.rmtree(tmp, ignore_errors=True)
+    return folder
 
 
 #: tag -> the cache folder name of each kernel compiled in this process ("truth_model-<digest>")
@@ -217,8 +332,36 @@ _compile_callbacks: list[Callable[[], None]] = []
 
 
 def compile_stats() -> CompileStats:
-    """The kernel compilations of this process so far (see :class:`CompileStats`)."""
+    """The kernel compilations of this process so far, and of child processes on its behalf
+    (:func:`record_child_compile`; see :class:`CompileStats`)."""
     return CompileStats(_compile_count, _compile_seconds)
+
+
+def record_child_compile(count: int, seconds: float) -> None:
+    """Count compilations that a child process made for this one
+    (:func:`hsv_components.analysis.kernels.warm_portable_kernels`) in :func:`compile_stats`.
+
+    Parameters
+    ----------
+    count : int
+        Top-level compilations of the child.
+    seconds : float
+        Their time [s].
+    """
+    global _compile_count, _compile_seconds
+    if count > 0:
+        _compile_count += int(count)
+        _compile_seconds += float(seconds)
+
+
+def announce_compile() -> None:
+    """Call the :func:`on_compile` callbacks: a compilation starts (in a child process for this
+    one: its own compile events are not seen here)."""
+    for cb in list(_compile_callbacks):
+        try:
+            cb()
+        except Exception:  # noqa: BLE001 - a progress callback must not stop a compile
+            pass
 
 
 def on_compile(callback: Callable[[], None]) -> Callable[[], None]:
@@ -263,11 +406,7 @@ if numba is not None:
                 return
             if _compile_depth == 0:
                 _compile_t0 = time.perf_counter()
-                for cb in list(_compile_callbacks):
-                    try:
-                        cb()
-                    except Exception:  # noqa: BLE001 - a progress callback must not stop a compile
-                        pass
+                announce_compile()
             _compile_depth += 1
 
         def on_end(self, event):
@@ -332,13 +471,20 @@ if numba is not None:
             if data is not None or not self._enabled:
                 return data
             key = self._index_key(sig, target_context.codegen())
+            # a read-only cache may hold this CPU's entries (an FMU built here) or portable ones
+            # (compiled for the x86-64 baseline: the library's archive, FMUs built anywhere)
+            portable = (key[0], (key[1][0], PORTABLE_CPU_NAME, ""), key[2])
             folder, stamp = self._py_func._hsv_kernel_key
             for root in kernel_cache_dirs():
                 shipped = IndexDataCacheFile(os.path.join(root, folder), self._impl.filename_base, stamp)
-                try:
-                    raw = shipped.load(key)
-                except Exception:  # noqa: BLE001 - an unreadable or foreign file is a miss
-                    raw = None
+                raw = None
+                for k in (key, portable) if portable != key else (key,):
+                    try:
+                        raw = shipped.load(k)
+                    except Exception:  # noqa: BLE001 - an unreadable or foreign file is a miss
+                        raw = None
+                    if raw is not None:
+                        break
                 if raw is None:
                     continue
                 if self._impl.locator._root is not None:
@@ -354,10 +500,6 @@ if numba is not None:
                 super().save_overload(sig, data)
             except OSError:
                 pass  # no writable cache: cache_status() has warned once
-
-
-class KernelDomainError(ValueError):
-    """Raised by the compiled error hook; the models catch it and re-run in plain Python."""
 
 
 def rebind(func: Callable, **bindings: Callable) -> Callable:
@@ -456,21 +598,3 @@ def _sources_digest(functions: Iterable[Callable], full: bool = False) -> str:
                 if f.__code__.co_filename == path:
                     digest.update(f.__code__.co_code)
     return digest.hexdigest() if full else digest.hexdigest()[:12]
-
-
-def error_hook_kernel(code: int, value: float, lower: float, upper: float) -> None:  # pragma: no cover
-    """Compiled stand-in of a raising error hook (only ever compiled): a constant message.
-
-    Parameters
-    ----------
-    code : int
-        Error code (not reported).
-    value, lower, upper : float
-        The offending value and its range (not reported).
-
-    Raises
-    ------
-    KernelDomainError
-        Always.
-    """
-    raise KernelDomainError("hsv_components kernel: domain error (re-run in Python for the details)")

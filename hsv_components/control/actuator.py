@@ -122,7 +122,8 @@ def channel_derivative(ch: ActuatorChannel, position: float, command: float) -> 
 
 
 def step_exact(ch: ActuatorChannel, position: float, command: float, step_s: float) -> ChannelStep:
-    """Advance one channel by ``step_s`` with the command held (closed form, any step size).
+    """Advance one channel by ``step_s`` with the command held (closed form, any step size):
+    :func:`step_exact_values` as a :class:`ChannelStep`.
 
     Parameters
     ----------
@@ -147,6 +148,36 @@ def step_exact(ch: ActuatorChannel, position: float, command: float, step_s: flo
     ValueError
         If ``step_s`` is negative or NaN, or the command is NaN.
     """
+    return ChannelStep(*step_exact_values(ch, position, command, step_s))
+
+
+def step_exact_values(ch: ActuatorChannel, position: float, command: float,
+                      step_s: float) -> tuple[float, float, bool, bool]:
+    """:func:`step_exact` as a plain tuple (position, rate, position_saturated, rate_limited),
+    for the actuator FMU's step: building the frozen :class:`ChannelStep` costs more than the
+    step itself (0.9 us against 0.5 us, CPython 3.11).
+
+    Parameters
+    ----------
+    ch : ActuatorChannel
+        The channel.
+    position : float
+        Position at the start of the step [unit].
+    command : float
+        The held command [unit] (clipped to the travel).
+    step_s : float
+        Step [s], >= 0.
+
+    Returns
+    -------
+    (float, float, bool, bool)
+        As the fields of :class:`ChannelStep`.
+
+    Raises
+    ------
+    ValueError
+        If ``step_s`` is negative or NaN, or the command is NaN.
+    """
     if not (step_s >= 0.0):
         raise ValueError(f"actuator {ch.name}: step_s={step_s!r} must be >= 0")
     target, sat = limited_command(ch, command)
@@ -161,8 +192,8 @@ def step_exact(ch: ActuatorChannel, position: float, command: float, step_s: flo
         sgn = 1.0 if err > 0.0 else -1.0
         if step_s <= t_lin:
             x = position + sgn * r * step_s
-            return ChannelStep(x, sgn * r, sat, True)
+            return x, sgn * r, sat, True
         position = target - sgn * band
         err = sgn * band
     x = target - err * math.exp(-w * (step_s - t_lin))
-    return ChannelStep(x, w * (target - x), sat, rate_limited)
+    return x, w * (target - x), sat, rate_limited

@@ -9,7 +9,7 @@ from hypothesis import given, strategies as st
 from scipy.integrate import solve_ivp
 
 from hsv_components.control.actuator import (ELEVATOR, FUEL_AIR_RATIO, channel_derivative,
-                                             limited_command, step_exact)
+                                             limited_command, step_exact, step_exact_values)
 from hsv_components.units import DEG
 
 
@@ -29,6 +29,18 @@ def test_two_steps_equal_one_step(x0, u, h1, h2, rate):
     a = step_exact(ch, step_exact(ch, x0, u, h1).position, u, h2).position
     b = step_exact(ch, x0, u, h1 + h2).position
     assert a == pytest.approx(b, abs=1e-12)
+
+
+@given(x0=st.floats(-0.3, 0.3), u=st.floats(-0.6, 0.6), h=st.floats(0.0, 0.5),
+       rate=st.sampled_from([math.inf, 0.5, 0.05]))
+def test_the_tuple_step_is_the_step(x0, u, h, rate):
+    """The FMU's step (step_exact_values, a plain tuple) gives exactly step_exact's fields:
+    the lag, the rate limit and the position limit."""
+    ch = replace(ELEVATOR, rate_limit=rate)
+    r = step_exact(ch, x0, u, h)
+    assert step_exact_values(ch, x0, u, h) == (r.position, r.rate, r.position_saturated, r.rate_limited)
+    with pytest.raises(ValueError, match="step_s=-0.1 must be >= 0"):
+        step_exact_values(ch, x0, u, -0.1)
 
 
 def test_rate_limited_slope_equals_the_limit_and_matches_the_ode():

@@ -46,17 +46,22 @@ CHILD = textwrap.dedent("""
 """)
 
 
-def _run(tmp_path: Path, name: str, library: Path = ROOT, **env_extra) -> tuple[dict, list[str]]:
-    """CHILD in a fresh process importing ``library``'s hsv_components; (result, stderr lines)."""
+def _run(tmp_path: Path, name: str, library: Path = ROOT, child: str = CHILD,
+         **env_extra) -> tuple[dict, list[str]]:
+    """``child`` in a fresh process importing ``library``'s hsv_components; (result, stderr
+    lines).  The library's archive of compiled kernels is off unless ``env_extra`` turns it on
+    (``HSV_COSIM_LIBRARY_KERNELS="1"``): these cases are about what a compile leaves behind."""
     env = {k: v for k, v in os.environ.items()
-           if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", jit.CACHE_PATH_ENV, "PYTHONPATH")}
+           if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", jit.CACHE_PATH_ENV, "PYTHONPATH",
+                        "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES")}
+    env[jit.LIBRARY_CACHE_ENV] = "0"
     home = tmp_path / f"home_{name}"
     home.mkdir(exist_ok=True)
     tmp = tmp_path / f"tmp_{name}"
     tmp.mkdir(exist_ok=True)
     env.update(HOME=str(home), TMPDIR=str(tmp), PYTHONPATH=str(library))
     env.update({k: str(v) for k, v in env_extra.items()})
-    proc = subprocess.run([sys.executable, "-c", CHILD], env=env, cwd=tmp_path, capture_output=True,
+    proc = subprocess.run([sys.executable, "-c", child], env=env, cwd=tmp_path, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1]), proc.stderr.splitlines()
@@ -168,3 +173,56 @@ def test_the_digest_does_not_depend_on_where_the_library_is(tmp_path):
 def test_warm_kernels_names_an_unknown_kernel():
     with pytest.raises(ValueError, match=r"unknown kernel\(s\) \['cmd'\]; allowed: \['truth_model', 'cdm', 'limit_aware'\]"):
         kernels.warm_kernels(("truth_model", "cmd"))
+
+
+# ------------------------------------------------------------------ the library's archive
+#: every kernel once, then what the process compiled and where the kernels came from
+WARM_ALL = textwrap.dedent("""
+    import json
+    from hsv_components import jit
+    from hsv_components.analysis.kernels import warm_kernels
+    from hsv_components.design_model import cdm
+    warm_kernels()
+    d = cdm.CDM_KERNEL["cdm_derivatives_flat"]
+    print(json.dumps({"compiled": jit.compile_stats().count, "library": jit.library_kernel_cache(),
+                      "hits": sum(d.stats.cache_hits.values()), "directory": jit.cache_status().directory}))
+""")
+
+
+def test_library_kernel_archives_are_current():
+    """The library ships its kernels compiled, one archive per supported Python, each holding
+    the kernels of the sources as they are (the folder names carry the sources' digest).  After
+    a kernel source is edited this fails until the archives are compiled again."""
+    from hsv_components.analysis.kernels import archive_folders, current_kernel_folders
+    needed = current_kernel_folders()
+    fix = "run: python -m orchestration.tools.ship_kernels (compiles them for 3.11, 3.12 and 3.13)"
+    for minor in (11, 12, 13):  # requires-python = ">=3.11,<3.14"
+        archive = Path(jit.library_kernel_archive((3, minor)))
+        assert archive.is_file(), f"{archive} is missing; {fix}"
+        held = archive_folders(archive)
+        assert held == needed, f"{archive.name} holds {held}, the sources need {needed}; {fix}"
+
+
+@pytest.mark.slow
+def test_a_fresh_home_loads_every_kernel_from_the_library_archive(tmp_path):
+    """A fresh install's first use: every kernel of warm_kernels comes from the library's
+    archive (compiled for the x86-64 baseline, loaded on this CPU), nothing is compiled, and
+    the second process finds them in its own cache."""
+    first, err = _run(tmp_path, "lib", child=WARM_ALL, HSV_COSIM_LIBRARY_KERNELS="1")
+    assert first["compiled"] == 0, err[-20:]
+    assert first["library"] is not None and Path(first["library"]).parent == Path(first["directory"])
+    assert first["hits"] == 1
+    second, _ = _run(tmp_path, "lib", child=WARM_ALL, HSV_COSIM_LIBRARY_KERNELS="1")
+    assert second["compiled"] == 0 and second["hits"] == 1
+
+
+@pytest.mark.slow
+def test_a_damaged_library_archive_costs_a_compile_and_one_warning(tmp_path):
+    elsewhere = _copy_library(tmp_path / "copy")
+    archive = Path(jit.library_kernel_archive()).relative_to(ROOT)
+    (elsewhere / archive).write_bytes(b"not an xz archive")
+    res, err = _run(tmp_path, "damaged", library=elsewhere, HSV_COSIM_LIBRARY_KERNELS="1")
+    warning = [ln for ln in err if "cannot be read" in ln]
+    assert len(warning) == 1 and str(elsewhere / archive) in warning[0], err
+    assert "the kernels are compiled instead" in warning[0]
+    assert res["compiled"] >= 1 and res["same"]

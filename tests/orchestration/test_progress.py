@@ -131,7 +131,9 @@ print(json.dumps({"compiled": jit.compile_stats().count}))
 """
 
 
-def _fresh_user_run(tmp_path, name: str, fmu_dir) -> tuple[int, str]:
+def _fresh_user_run(tmp_path, name: str, fmu_dir, library_kernels: bool = True) -> tuple[int, str]:
+    """``_RUN_CHILD`` for a user with an empty home; (compilations, stderr).  Without
+    ``library_kernels`` the library's archive of compiled kernels is off."""
     import json
     import os
     import subprocess
@@ -144,7 +146,7 @@ def _fresh_user_run(tmp_path, name: str, fmu_dir) -> tuple[int, str]:
     for d in ("home", "tmp"):
         (tmp_path / f"{d}_{name}").mkdir()
     env.update(HOME=str(tmp_path / f"home_{name}"), TMPDIR=str(tmp_path / f"tmp_{name}"),
-               PYTHONPATH=str(root))
+               PYTHONPATH=str(root), HSV_COSIM_LIBRARY_KERNELS="1" if library_kernels else "0")
     proc = subprocess.run([sys.executable, "-c", _RUN_CHILD, str(tmp_path / f"out_{name}"), str(fmu_dir)],
                           env=env, cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -155,21 +157,33 @@ def _fresh_user_run(tmp_path, name: str, fmu_dir) -> tuple[int, str]:
 def test_a_fresh_users_first_run_uses_the_kernels_compiled_at_the_fmu_build(hsv_fmu_dir, tmp_path):
     """A user with an empty home runs a scenario with FMUs built by someone else: the kernels
     compiled at the build (inside the FMUs and in ``<FMU folder>/.kernel_cache``) serve, nothing
-    is compiled and nothing claims it.  Without ``.kernel_cache`` the scenario check (the
-    plant's trim, before any FMU loads) compiles, and its progress line says so."""
+    is compiled and nothing claims it.  Without ``.kernel_cache`` (and without the library's
+    archive) the scenario check (the plant's trim, before any FMU loads) compiles, and its
+    progress line says so."""
     import shutil
 
     from orchestration.progress import COMPILING_NOTE
     assert (hsv_fmu_dir / ".kernel_cache").is_dir()
-    compiled, err = _fresh_user_run(tmp_path, "shared", hsv_fmu_dir)
+    compiled, err = _fresh_user_run(tmp_path, "shared", hsv_fmu_dir, library_kernels=False)
     assert compiled == 0 and COMPILING_NOTE not in err, err
     bare = tmp_path / "fmus_without_shared_cache"
     shutil.copytree(hsv_fmu_dir, bare, ignore=shutil.ignore_patterns(".kernel_cache"))
-    compiled, err = _fresh_user_run(tmp_path, "bare", bare)
+    compiled, err = _fresh_user_run(tmp_path, "bare", bare, library_kernels=False)
     assert compiled > 0, err
     lines = [ln for ln in err.splitlines() if COMPILING_NOTE in ln]
     assert len(lines) == 1 and lines[0].startswith("checking the scenario"), err
     assert " s compiling, " in lines[0]
+
+
+@pytest.mark.slow
+def test_a_fresh_installs_first_run_builds_the_fmus_and_compiles_nothing(tmp_path):
+    """The README's first command on a fresh machine: an empty home, no FMUs built.  The run
+    builds the FMUs, and every kernel (the build's and the scenario check's) comes from the
+    library's archive: no compilation, and no progress line claims one."""
+    from orchestration.progress import COMPILING_NOTE
+    compiled, err = _fresh_user_run(tmp_path, "install", tmp_path / "fmus_built_by_the_run")
+    assert compiled == 0 and COMPILING_NOTE not in err and "compiling" not in err, err
+    assert len(list((tmp_path / "fmus_built_by_the_run").glob("*.fmu"))) >= 3
 
 
 @pytest.mark.slow
@@ -185,7 +199,8 @@ def test_trim_on_a_terminal_says_when_it_compiles_and_only_then(tmp_path):
     env = {k: v for k, v in os.environ.items()
            if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "HSV_COSIM_KERNEL_CACHE_PATH", "PYTHONPATH",
                         "HSV_COSIM_FMU_DIR")}  # no built FMUs: their .kernel_cache would serve
-    env.update(HOME=str(tmp_path), TMPDIR=str(tmp_path), PYTHONPATH=str(root))
+    env.update(HOME=str(tmp_path), TMPDIR=str(tmp_path), PYTHONPATH=str(root),
+               HSV_COSIM_LIBRARY_KERNELS="0")  # and no compiled kernels from the library's archive
     texts = []
     for _ in range(2):
         primary, secondary = pty.openpty()
