@@ -23,7 +23,9 @@ numba's cache files go into the FMU's ``resources/kernel_cache/<tag>-<digest>/``
 ``<dest>/.kernel_cache/`` (the master's read-only kernel cache for the scenario checks).  The
 cache is keyed by the sources' content, so the FMU's unzipped copy of ``hsv_components`` finds
 it wherever it is unzipped; numba uses it on any x86-64 machine with the build's Python
-version and numba version, and compiles otherwise (the FMU logs it).
+version and numba version.  The library's archives that are current (one per supported Python,
+:func:`current_kernel_archives`) go into ``resources/kernel_archives/``, so that the FMU runs
+without compiling under the other supported Pythons too; otherwise it compiles (and logs it).
 
 Cache: the SHA-256 of every source that goes into an FMU (the slave script, hsv_fmu_support,
 hsv_components' ``*.py`` and ``data/*.json``, this file, the requirements and the PythonFMU
@@ -58,7 +60,8 @@ from pathlib import Path
 
 import hsv_components
 
-from .hsv_fmu_support.runtime import KERNEL_CACHE_NAME, MANIFEST_NAME, package_files, package_hash
+from .hsv_fmu_support.runtime import (KERNEL_ARCHIVES_NAME, KERNEL_CACHE_NAME, MANIFEST_NAME, package_files,
+                                      package_hash)
 from .native_build import SOURCE as NATIVE_SOURCE
 from .native_build import build_library, install_library
 
@@ -157,6 +160,9 @@ def source_hash(spec: FmuSpec) -> str:
     h.update(b"requirements\0" + requirements_text().encode())
     h.update(b"pythonfmu\0" + _pythonfmu_version().encode())
     h.update(b"kernel cache\0" + (b"1" if _ships_kernels(spec) else b"0"))
+    if _ships_kernels(spec):  # the library's kernel archives go in too (resources/kernel_archives)
+        for archive in library_kernel_archives():
+            h.update(archive.name.encode() + b"\0" + hashlib.sha256(archive.read_bytes()).digest())
     # not the Python version: the FMI library uses CPython's stable ABI, and an FMU built under
     # one supported Python runs under another (docs/fmus.md, "Python versions")
     return h.hexdigest()
@@ -196,6 +202,21 @@ def compiled_kernel_folders() -> dict[str, Path]:
         _warmed = {name: Path(res["cache"]) / name for name in res["folders"].values()
                    if (Path(res["cache"]) / name).is_dir()}
     return _warmed
+
+
+def library_kernel_archives() -> list[Path]:
+    """The library's kernel archives (``hsv_components/data/kernel_cache/cp*.tar.xz``, one per
+    supported Python; see :func:`hsv_components.jit.library_kernel_archive`)."""
+    from hsv_components import jit
+    return sorted(Path(jit.LIBRARY_CACHE_DIR).glob("cp*.tar.xz"))
+
+
+def current_kernel_archives() -> list[Path]:
+    """The library's kernel archives that hold the kernels of the sources as they are (a stale
+    one would only be a cache miss, and is left out of the FMUs)."""
+    from hsv_components.analysis.kernels import archive_folders, current_kernel_folders
+    needed = current_kernel_folders()
+    return [a for a in library_kernel_archives() if archive_folders(a) == needed]
 
 
 def _copy_kernel_folders(folders: dict[str, Path], dest: Path) -> None:
@@ -262,12 +283,19 @@ def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, list[Path]]:
     if kernels:  # resources/kernel_cache: the compiled kernels (hsv_fmu_support.slave adds it)
         _copy_kernel_folders(kernels, stage / KERNEL_CACHE_NAME)
         project.append(stage / KERNEL_CACHE_NAME)
+    archives = current_kernel_archives() if _ships_kernels(spec) else []
+    if archives:  # resources/kernel_archives: the kernels for every supported Python
+        (stage / KERNEL_ARCHIVES_NAME).mkdir()
+        for a in archives:
+            shutil.copyfile(a, stage / KERNEL_ARCHIVES_NAME / a.name)
+        project.append(stage / KERNEL_ARCHIVES_NAME)
     manifest = stage / MANIFEST_NAME
     manifest.write_text(json.dumps({
         "model_identifier": spec.model_identifier, "source_hash": source_hash(spec),
         "pythonfmu": _pythonfmu_version(),
         **{f"{pkg.name}_sha256": package_hash(pkg) for pkg in (LIBRARY_DIR, SUPPORT_DIR)},
         "kernel_cache": sorted(kernels),
+        "kernel_archives": [a.name for a in archives],
     }, indent=2) + "\n")
     project.append(manifest)
     return script, project

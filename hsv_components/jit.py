@@ -256,20 +256,39 @@ def library_kernel_cache() -> str | None:
     cannot be read (a one-line warning says so; the kernels are then compiled)."""
     if _LIBRARY_CACHE:
         return _LIBRARY_CACHE[0]
-    folder = None
     archive = library_kernel_archive()
-    on = library_cache_enabled()
-    root = cache_status().directory if numba is not None and on and os.path.isfile(archive) else None
-    if root is not None:
-        try:
-            folder = _unpack_archive(archive, root)
-        except Exception as exc:  # noqa: BLE001 - a damaged archive costs a compile, never an error
-            _warn(f"hsv-cosim: the library's compiled kernels {archive} cannot be read"
-                  f" ({type(exc).__name__}: {exc}); the kernels are compiled instead")
+    folder = unpack_kernel_archive(archive) if library_cache_enabled() and os.path.isfile(archive) else None
     with _LOCK:
         if not _LIBRARY_CACHE:
             _LIBRARY_CACHE.append(folder)
         return _LIBRARY_CACHE[0]
+
+
+def unpack_kernel_archive(archive) -> str | None:
+    """A kernel archive (the library's format, :func:`library_kernel_archive`) unpacked once
+    into ``<writable cache>/library-<its digest>``; the folder, or None without numba, without
+    a writable cache or if it cannot be read (one warning line; a miss, never an error).
+
+    Parameters
+    ----------
+    archive : str or path-like
+        The ``.tar.xz``.
+
+    Returns
+    -------
+    str or None
+        The unpacked folder (a read-only cache, see :func:`add_kernel_cache_dir`).
+    """
+    archive = os.fspath(archive)
+    root = cache_status().directory if numba is not None else None
+    if root is None:
+        return None
+    try:
+        return _unpack_archive(archive, root)
+    except Exception as exc:  # noqa: BLE001 - a damaged archive costs a compile, never an error
+        _warn(f"hsv-cosim: the compiled kernels {archive} cannot be read"
+              f" ({type(exc).__name__}: {exc}); the kernels are compiled instead")
+        return None
 
 
 def _warn(msg: str) -> None:

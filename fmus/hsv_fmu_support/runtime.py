@@ -134,15 +134,28 @@ def shared_package_mismatches(resources: Path) -> list[str]:
 KERNEL_CACHE_NAME = "kernel_cache"
 
 
+#: the folder of the library's kernel archives inside resources/ (one per supported Python)
+KERNEL_ARCHIVES_NAME = "kernel_archives"
+
+
 def use_shipped_kernel_cache(resources: Path) -> list[str]:
-    """Add ``resources/kernel_cache`` (if the FMU has one) to the read-only kernel caches of
-    :mod:`hsv_components.jit`; returns the warnings to log (the writable cache's fallback)."""
+    """Add ``resources/kernel_cache`` (the build Python's kernels) and the kernel archive of the
+    running Python in ``resources/kernel_archives`` (unpacked once into the writable cache), if
+    the FMU has them, to the read-only kernel caches of :mod:`hsv_components.jit`; returns the
+    warnings to log (the writable cache's fallback)."""
     folder = Path(resources) / KERNEL_CACHE_NAME
-    if not folder.is_dir():
+    major, minor = sys.version_info[:2]
+    archive = Path(resources) / KERNEL_ARCHIVES_NAME / f"cp{major}{minor}.tar.xz"
+    if not folder.is_dir() and not archive.is_file():
         return []
     from hsv_components import jit
     if not jit.JIT_ENABLED:
         return []
-    jit.add_kernel_cache_dir(folder)
+    if folder.is_dir():
+        jit.add_kernel_cache_dir(folder)
+    if archive.is_file():
+        unpacked = jit.unpack_kernel_archive(archive)
+        if unpacked is not None:
+            jit.add_kernel_cache_dir(unpacked)
     message = jit.cache_status().message
     return [message] if message else []

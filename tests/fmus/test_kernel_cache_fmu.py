@@ -88,6 +88,10 @@ def test_the_fmus_that_run_kernels_ship_their_compiled_cache(fmu_paths):
             names = z.namelist()
             manifest = json.loads(z.read("resources/hsv_fmu_manifest.json"))
         assert manifest["kernel_cache"] == expected, name
+        # the library's archives, one per supported Python, each with the current kernels
+        assert manifest["kernel_archives"] == ["cp311.tar.xz", "cp312.tar.xz", "cp313.tar.xz"], name
+        for archive in manifest["kernel_archives"]:
+            assert f"resources/kernel_archives/{archive}" in names, (name, archive)
         for folder in expected:
             files = [n for n in names if n.startswith(f"resources/kernel_cache/{folder}/")]
             assert any(n.endswith(".nbi") for n in files) and any(n.endswith(".nbc") for n in files)
@@ -119,6 +123,23 @@ def test_an_unwritable_home_does_not_compile_on_any_load(fmu_paths, tmp_path):
 
 
 @pytest.mark.slow
+def test_the_fmus_kernel_archive_serves_where_its_build_cache_does_not(fmu_paths, tmp_path):
+    """What an FMU does under another supported Python than its build's (whose numba entries
+    in resources/kernel_cache do not apply): the archive of the running Python in
+    resources/kernel_archives serves.  Shown here with the build's cache removed: an empty home
+    loads and steps the plant without compiling, with the same result."""
+    folder = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu_paths[PLANT]) as z:
+        z.extractall(folder)
+    shutil.rmtree(folder / "resources" / "kernel_cache")
+    res, log = _load(folder, tmp_path, "archive_only")
+    assert res["compiled"] == 0, log
+    assert "compiled the model kernels" not in log
+    full, _ = _load(fmu_paths[PLANT], tmp_path, "full")
+    assert res["alpha_rad"] == full["alpha_rad"]
+
+
+@pytest.mark.slow
 def test_a_load_that_compiles_says_so_in_the_fmu_log(fmu_paths, tmp_path):
     """Without the shipped cache (an FMU unzipped and stripped of it) and with an empty home,
     the load compiles, only the integrator selected by ``integrator`` (Dormand-Prince by
@@ -127,6 +148,7 @@ def test_a_load_that_compiles_says_so_in_the_fmu_log(fmu_paths, tmp_path):
     with zipfile.ZipFile(fmu_paths[CDM_PLANT]) as z:
         z.extractall(folder)
     shutil.rmtree(folder / "resources" / "kernel_cache")
+    shutil.rmtree(folder / "resources" / "kernel_archives")
     res, log = _load(folder, tmp_path, "stripped")
     assert res["compiled"] > 0
     lines = [ln for ln in log.splitlines() if "compiled the model kernels" in ln]
