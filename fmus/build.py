@@ -184,7 +184,8 @@ def compiled_kernel_folders() -> dict[str, Path]:
     them from the library's archive when it is current and compiles them otherwise); cache
     folder name -> its path (in ``<writable kernel cache>/portable``, else a temporary folder
     removed at exit; empty without numba).  Portable, so that an FMU built here runs its
-    kernels without compiling on any x86-64 machine with the same Python version."""
+    kernels without compiling on any x86-64 machine with the same Python version (and, through
+    the archives of :func:`current_kernel_archives`, under the other supported Pythons)."""
     global _warmed
     if _warmed is None:
         from hsv_components import jit
