@@ -221,6 +221,7 @@ LIBRARY_CACHE_ENV = "HSV_COSIM_LIBRARY_KERNELS"
 #: no CPU features), whatever the CPU that loads them
 PORTABLE_CPU_NAME = "generic"
 _LIBRARY_CACHE: list = []  # [folder or None], resolved once
+_UNPACKED: dict[tuple, str] = {}  # (archive, size, mtime, cache root) -> its unpacked folder
 
 
 def library_kernel_archive(python: tuple[int, int] | None = None) -> str:
@@ -279,12 +280,18 @@ def unpack_kernel_archive(archive) -> str | None:
     str or None
         The unpacked folder (a read-only cache, see :func:`add_kernel_cache_dir`).
     """
-    archive = os.fspath(archive)
+    archive = os.path.abspath(os.fspath(archive))
     root = cache_status().directory if numba is not None else None
     if root is None:
         return None
     try:
-        return _unpack_archive(archive, root)
+        st = os.stat(archive)
+        key = (archive, st.st_size, st.st_mtime_ns, root)
+        folder = _UNPACKED.get(key)
+        if folder is None or not os.path.isdir(folder):  # once per process (every FMU instance asks)
+            folder = _unpack_archive(archive, root)
+            _UNPACKED[key] = folder
+        return folder
     except Exception as exc:  # noqa: BLE001 - a damaged archive costs a compile, never an error
         _warn(f"hsv-cosim: the compiled kernels {archive} cannot be read"
               f" ({type(exc).__name__}: {exc}); the kernels are compiled instead")
