@@ -287,15 +287,22 @@ def unpack_kernel_archive(archive) -> str | None:
     try:
         st = os.stat(archive)
         key = (archive, st.st_size, st.st_mtime_ns, root)
-        folder = _UNPACKED.get(key)
-        if folder is None or not os.path.isdir(folder):  # once per process (every FMU instance asks)
-            folder = _unpack_archive(archive, root)
-            _UNPACKED[key] = folder
-        return folder
+    except OSError as exc:
+        _warn(f"hsv-cosim: the compiled kernels {archive} cannot be read ({exc.strerror});"
+              " the kernels are compiled instead")
+        return None
+    if key in _UNPACKED:  # once per process (every FMU instance asks), a failure included
+        folder = _UNPACKED[key]
+        if folder is None or os.path.isdir(folder):
+            return folder
+    try:
+        folder = _unpack_archive(archive, root)
     except Exception as exc:  # noqa: BLE001 - a damaged archive costs a compile, never an error
         _warn(f"hsv-cosim: the compiled kernels {archive} cannot be read"
               f" ({type(exc).__name__}: {exc}); the kernels are compiled instead")
-        return None
+        folder = None
+    _UNPACKED[key] = folder
+    return folder
 
 
 def _warn(msg: str) -> None:

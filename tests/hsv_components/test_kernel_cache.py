@@ -226,3 +226,20 @@ def test_a_damaged_library_archive_costs_a_compile_and_one_warning(tmp_path):
     assert len(warning) == 1 and str(elsewhere / archive) in warning[0], err
     assert "the kernels are compiled instead" in warning[0]
     assert res["compiled"] >= 1 and res["same"]
+
+
+def test_a_damaged_kernel_archive_is_reported_once_per_process(tmp_path, capsys):
+    """Every FMU instance asks for its archive: a damaged one is a miss each time, and one
+    warning line names it (not one per instance); a good one is unpacked once, into a
+    complete folder whose kernel folders are the archive's."""
+    from hsv_components.analysis.kernels import archive_folders
+    bad = tmp_path / "cp3xx.tar.xz"
+    bad.write_bytes(b"\xfd7zXZ\x00 truncated")
+    assert jit.unpack_kernel_archive(bad) is None
+    assert jit.unpack_kernel_archive(bad) is None
+    err = capsys.readouterr().err.splitlines()
+    assert len([ln for ln in err if str(bad) in ln and "cannot be read" in ln]) == 1, err
+    good = Path(jit.library_kernel_archive())
+    first = jit.unpack_kernel_archive(good)
+    assert first is not None and jit.unpack_kernel_archive(good) == first
+    assert sorted(p.name for p in Path(first).iterdir()) == archive_folders(good)
