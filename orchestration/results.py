@@ -256,7 +256,7 @@ class ResultWriter:
             self._block = np.empty((_BLOCK_ROWS, self._width))
             self._n_in_block = 0
         if self._csv_file is not None:
-            self._pending.append(",".join(repr(v) for v in row) + "\r\n")
+            self._pending.append(",".join(map(repr, row)) + "\r\n")
             now = time.monotonic()
             if now - self._last_flush > self.FLUSH_INTERVAL_S:
                 self.flush()

@@ -161,13 +161,18 @@ class _StatePlan:
         others = tuple(n for n in names if n in descriptors)
         self.plain, self.block, self.others = plain, tuple(block), others
         self.names = plain + self.block + others
-        self._read = attrgetter(*self.names) if len(self.names) > 1 else None
         self._n_plain, self._n_block = len(plain), len(block)
+        # read as the three runs: the plain ones from __dict__ (HsvSlave.__init__ sets every
+        # variable, so each is there), the block as one list copy, the others by attribute --
+        # not by one attrgetter of every name, which went through the block's properties
+        self._read_plain = (itemgetter(*plain) if len(plain) > 1
+                            else (lambda d, n=plain[0]: (d[n],)) if plain else (lambda d: ()))
+        self._read_others = (attrgetter(*others) if len(others) > 1
+                             else (lambda s, n=others[0]: (getattr(s, n),)) if others else (lambda s: ()))
 
     def read(self, slave) -> tuple:
-        if self._read is None:
-            return tuple(getattr(slave, n) for n in self.names)
-        return self._read(slave)
+        block = tuple(slave._real_block) if self._n_block else ()
+        return self._read_plain(slave.__dict__) + block + self._read_others(slave)
 
     def write(self, slave, values: tuple) -> None:
         a, b = self._n_plain, self._n_plain + self._n_block
