@@ -413,28 +413,31 @@ class FmuInstance:
             vrs = [self.variable(n).valueReference for _, n in items]
             batch = ValueBatch([n for _, n in items], vrs, c_double if t == "Real" else c_int)
             fn = {"Real": self._get_real, "Integer": self._get_integer, "Boolean": self._get_boolean}[t]
-            plan.append((t, fn, batch, [j for j, _ in items]))
+            pos = [j for j, _ in items]
+            # the usual case, the names of one type side by side: one slice assignment
+            run = slice(pos[0], pos[-1] + 1) if pos == list(range(pos[0], pos[-1] + 1)) else None
+            plan.append((t, fn, batch, pos, run))
         count = len(names)
 
         def read() -> list[float]:
             out = [0.0] * count
-            for t, fn, batch, pos in plan:
+            for t, fn, batch, pos, run in plan:
                 t0 = _perf()
                 status = fn(self._c, batch.vrs, batch.n, batch.values)
                 self.time_exchange_s += _perf() - t0
                 self.calls += 1
                 if status > _WARNING:
                     self._failed(f"fmi2Get{t}", status, f"of {list(batch.names)}")
-                vals = batch.values
-                if t == "Real":
-                    for i, j in enumerate(pos):
-                        out[j] = vals[i]
-                elif t == "Integer":
-                    for i, j in enumerate(pos):
-                        out[j] = float(vals[i])
+                vals = batch.values[:]  # Python floats (Real) or ints
+                if t == "Integer":
+                    vals = [float(v) for v in vals]
+                elif t == "Boolean":
+                    vals = [float(bool(v)) for v in vals]
+                if run is not None:
+                    out[run] = vals
                 else:
                     for i, j in enumerate(pos):
-                        out[j] = float(bool(vals[i]))
+                        out[j] = vals[i]
             return out
         return read
 
