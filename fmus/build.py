@@ -171,6 +171,7 @@ def source_hash(spec: FmuSpec) -> str:
 #: the folder of the compiled kernels next to the FMUs (inside them: resources/KERNEL_CACHE_NAME)
 _SHARED_KERNEL_CACHE = ".kernel_cache"
 _warmed: dict[str, Path] | None = None
+_current_archives: list[Path] | None = None
 
 
 def _ships_kernels(spec: FmuSpec) -> bool:
@@ -214,10 +215,14 @@ def library_kernel_archives() -> list[Path]:
 
 def current_kernel_archives() -> list[Path]:
     """The library's kernel archives that hold the kernels of the sources as they are (a stale
-    one would only be a cache miss, and is left out of the FMUs)."""
-    from hsv_components.analysis.kernels import archive_folders, current_kernel_folders
-    needed = current_kernel_folders()
-    return [a for a in library_kernel_archives() if archive_folders(a) == needed]
+    one would only be a cache miss, and is left out of the FMUs); once per process, like
+    :func:`compiled_kernel_folders` (reading them takes 0.2 s, and every kernel FMU asks)."""
+    global _current_archives
+    if _current_archives is None:
+        from hsv_components.analysis.kernels import archive_folders, current_kernel_folders
+        needed = current_kernel_folders()
+        _current_archives = [a for a in library_kernel_archives() if archive_folders(a) == needed]
+    return _current_archives
 
 
 def _copy_kernel_folders(folders: dict[str, Path], dest: Path) -> None:

@@ -46,7 +46,7 @@ this machine's code on the truth model, and giving the same bits), which any x86
 per supported Python (about 0.8 MB each), holds every kernel compiled for that baseline
 (``python -m orchestration.tools.ship_kernels``; a test fails when a kernel source changes
 until they are compiled again).  The first process on a machine unpacks the one for its Python
-into ``<writable cache>/library-<digest>`` (0.1 s), so that a fresh install compiles nothing:
+into ``<writable cache>/library-<digest>`` (0.15 s), so that a fresh install compiles nothing:
 not in its first run, nor when it builds its FMUs (which ship those portable entries).
 ``HSV_COSIM_LIBRARY_KERNELS=0`` leaves it out (the kernels are then compiled, about 30 s).
 
@@ -171,11 +171,7 @@ def cache_status() -> CacheStatus:
                        " kernels are compiled in every process unless an FMU ships them (set"
                        " NUMBA_CACHE_DIR to a writable folder)")
             _STATUS = CacheStatus(temp, wanted, msg)
-            try:  # one line, once per process (an FMU also logs it through FMI logging)
-                sys.stderr.write(msg + "\n")
-                sys.stderr.flush()
-            except (OSError, ValueError, AttributeError):
-                pass
+            _warn(msg)  # one line, once per process (an FMU also logs it through FMI logging)
         return _STATUS
 
 
@@ -220,7 +216,6 @@ LIBRARY_CACHE_ENV = "HSV_COSIM_LIBRARY_KERNELS"
 #: the CPU name of the portable entries (numba's ``NUMBA_CPU_NAME=generic``: the x86-64 baseline,
 #: no CPU features), whatever the CPU that loads them
 PORTABLE_CPU_NAME = "generic"
-_LIBRARY_CACHE: list = []  # [folder or None], resolved once
 _UNPACKED: dict[tuple, str] = {}  # (archive, size, mtime, cache root) -> its unpacked folder
 
 
@@ -255,14 +250,8 @@ def library_kernel_cache() -> str | None:
     ``<writable cache>/library-<archive digest>``.  None without numba, without an archive for
     this Python, without a writable cache, with :data:`LIBRARY_CACHE_ENV` off, or if the archive
     cannot be read (a one-line warning says so; the kernels are then compiled)."""
-    if _LIBRARY_CACHE:
-        return _LIBRARY_CACHE[0]
     archive = library_kernel_archive()
-    folder = unpack_kernel_archive(archive) if library_cache_enabled() and os.path.isfile(archive) else None
-    with _LOCK:
-        if not _LIBRARY_CACHE:
-            _LIBRARY_CACHE.append(folder)
-        return _LIBRARY_CACHE[0]
+    return unpack_kernel_archive(archive) if library_cache_enabled() and os.path.isfile(archive) else None
 
 
 def unpack_kernel_archive(archive) -> str | None:
@@ -306,6 +295,7 @@ def unpack_kernel_archive(archive) -> str | None:
 
 
 def _warn(msg: str) -> None:
+    """One line on stderr (a missing or closed stderr is no error)."""
     try:
         sys.stderr.write(msg + "\n")
         sys.stderr.flush()

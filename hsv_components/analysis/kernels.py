@@ -137,17 +137,15 @@ def warm_portable_kernels(cache_dir, python: str = sys.executable, use_library_c
     """
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    needed = current_kernel_folders()
-    held = (set(archive_folders(jit.library_kernel_archive()))
-            if use_library_cache and jit.library_cache_enabled() else set())
-    if not all(f in held or (cache_dir / f).is_dir() for f in needed):
+    use_library_cache = use_library_cache and jit.library_cache_enabled()  # off here: off there
+    held = set(archive_folders(jit.library_kernel_archive())) if use_library_cache else set()
+    if not all(f in held or (cache_dir / f).is_dir() for f in current_kernel_folders()):
         jit.announce_compile()  # the child will compile (its own events are not seen here)
     env = {k: v for k, v in os.environ.items()
            if k not in ("NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", jit.CACHE_PATH_ENV, "NUMBA_CACHE_DIR")}
     library_root = str(Path(__file__).resolve().parents[2])  # the folder that holds hsv_components
     env.update(NUMBA_CPU_NAME=jit.PORTABLE_CPU_NAME, NUMBA_CPU_FEATURES="", NUMBA_CACHE_DIR=str(cache_dir),
                PYTHONPATH=os.pathsep.join(p for p in (library_root, env.get("PYTHONPATH", "")) if p))
-    use_library_cache = use_library_cache and jit.library_cache_enabled()  # off here: off there
     env[jit.LIBRARY_CACHE_ENV] = "1" if use_library_cache else "0"
     if os.sep in python:  # a path: the child runs in cache_dir, so not relative to here
         python = os.path.abspath(python)
